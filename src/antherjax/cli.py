@@ -1,0 +1,178 @@
+"""Command line: `antherjax equilibrium | transitions | demo`.
+
+Errors are one line on stderr and a non-zero exit (set ANTHERJAX_DEBUG=1 for a traceback).
+JAX's persistent compilation cache (`$ANTHERJAX_CACHE`, default `~/.cache/antherjax/jax`)
+makes repeated calls skip compilation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+PRESETS = ("lily", "mutant", "arabidopsis")
+_PARAM_FLAGS = {
+    "alpha": "alpha",
+    "beta": "beta",
+    "phi": "phi",
+    "kappa0": "kappa0",
+    "lambda_minus": "lambda_minus",
+    "x0": "x0",
+    "theta0": "theta0",
+}
+
+
+def _enable_cache() -> None:
+    import jax
+
+    path = os.environ.get("ANTHERJAX_CACHE", os.path.expanduser("~/.cache/antherjax/jax"))
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return  # read-only home: run without the cache rather than fail
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    return value
+
+
+def _add_param_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", choices=PRESETS, default="lily", help="base parameter set")
+    for flag in ("alpha", "beta", "phi", "kappa0", "lambda-minus", "x0", "theta0"):
+        parser.add_argument(f"--{flag}", type=_finite_float, default=None)
+    parser.add_argument("--formulation", choices=("thin", "offset"), default=None)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _params_from(args):
+    from .params import AntherParams
+
+    overrides = {
+        key: getattr(args, key) for key in _PARAM_FLAGS if getattr(args, key) is not None
+    }
+    if args.formulation is not None:
+        overrides["formulation"] = args.formulation
+    return getattr(AntherParams, args.preset)(**overrides)
+
+
+def _cmd_equilibrium(args) -> int:
+    from .equilibrium import equilibrium
+
+    eq = equilibrium(_params_from(args), args.lambda_plus, path=args.path)
+    if args.json:
+        print(json.dumps(eq.to_dict()))
+    else:
+        print(f"lambda_plus   {float(eq.lambda_plus):.6g}  ({args.path})")
+        print(f"case          {eq.case}")
+        print(f"contact force F = {float(eq.contact_force):.8g}")
+        print(f"moment m(0)   = {float(eq.moment_base):.8g}")
+        if eq.case == "I":
+            print(f"contact s_c   = {float(eq.contact_s):.8g}")
+        print(f"y at symmetry = {float(eq.y_symmetry):.8g}")
+        print(f"stable        {bool(eq.stable)}")
+    return 0
+
+
+def _cmd_transitions(args) -> int:
+    from .transitions import transitions
+
+    tr = transitions(_params_from(args))
+    if args.json:
+        print(json.dumps(tr.to_dict()))
+    else:
+        for key, value in tr.to_dict().items():
+            print(f"{key:13s} {value}")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .equilibrium import equilibrium
+    from .params import AntherParams
+    from .plotting import plot_configurations
+    from .transitions import transitions
+
+    params = AntherParams.lily()
+    start = time.perf_counter()
+    tr = transitions(params)
+    print(f"wild type (Fig. 2): {tr}")
+    print(f"{'lambda_plus':>11s}  case  {'F':>10s}  {'y_symmetry':>10s}")
+    lams = np.round(np.linspace(1.9, 0.56, args.points), 6)
+    eqs = []
+    for lam in lams:
+        eq = equilibrium(params, float(lam), transitions=tr)
+        eqs.append(eq)
+        print(
+            f"{lam:11.4f}  {eq.case:>4s}  {float(eq.contact_force):10.5f}"
+            f"  {float(eq.y_symmetry):10.5f}"
+        )
+    os.makedirs(args.out, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 5.5))
+    picks = eqs[:: max(1, len(eqs) // 14)]
+    plot_configurations(picks, ax=ax, title="Wild type, dehydration λ0⁺ = 1.9 → 0.56")
+    path = os.path.join(args.out, "fig2a_configurations.png")
+    fig.savefig(path, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+    print(f"wrote {path}  ({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="antherjax", description="Differentiable biomechanics of anther opening."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p_eq = sub.add_parser("equilibrium", help="one equilibrium at a hydration lambda_plus")
+    p_eq.add_argument("--lambda-plus", type=_finite_float, required=True)
+    p_eq.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration")
+    _add_param_flags(p_eq)
+    p_eq.set_defaults(func=_cmd_equilibrium)
+
+    p_tr = sub.add_parser("transitions", help="opening, snap-through, fold and release")
+    _add_param_flags(p_tr)
+    p_tr.set_defaults(func=_cmd_transitions)
+
+    p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
+    p_demo.add_argument("--out", default="out")
+    p_demo.add_argument("--points", type=int, default=28)
+    p_demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _enable_cache()
+    from .errors import AntherError
+
+    try:
+        return args.func(args)
+    except AntherError as err:
+        print(f"antherjax: error: {err}", file=sys.stderr)
+        return 2
+    except Exception as err:  # one line for users; ANTHERJAX_DEBUG=1 shows the traceback
+        if os.environ.get("ANTHERJAX_DEBUG"):
+            raise
+        message = str(err).strip().splitlines()[0] if str(err).strip() else ""
+        print(f"antherjax: error: {type(err).__name__}: {message}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

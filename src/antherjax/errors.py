@@ -1,0 +1,13 @@
+"""Exceptions raised by antherjax. Each carries a one-line message naming what is wrong."""
+
+
+class AntherError(Exception):
+    """Base class of antherjax's errors (the CLI prints these as one line)."""
+
+
+class ParameterError(AntherError, ValueError):
+    """A non-physical or malformed parameter value."""
+
+
+class ConvergenceError(AntherError, RuntimeError):
+    """A Newton shooting solve did not converge, or its answer failed a check."""

@@ -1,0 +1,70 @@
+r"""Newton shooting with implicit differentiation through a materialised Jacobian.
+
+A shooting problem is a function `fn(u, p, static) -> (residual, outputs)`: `u` are the
+Newton unknowns (e.g. m(0) and F), `p` the packed parameters, `outputs` whatever else the
+same integration produces (e.g. the end state). The solution map $u^*(p)$,
+$R(u^*(p), p) = 0$, has the tangent
+
+$$\dot u = -\left(\partial_u R\right)^{-1}\partial_p R\,\dot p,\qquad
+  \dot o = \partial_u o\,\dot u + \partial_p o\,\dot p .$$
+
+Why not optimistix's `ImplicitAdjoint` directly: it transposes the residual's Jacobian
+operator, which would reverse-differentiate the integration; the fastest way to get Newton
+Jacobians from diffrax is `ForwardMode`, which cannot be reversed. Here the (small: 2–4 rows,
+≤ 13 columns) Jacobians are materialised in forward mode at the solution, so the tangent rule
+above is a plain matrix product — linear in $\dot p$ and hence transposable. `jax.grad`,
+`jax.jacfwd`, `jax.jacrev` and `jax.vmap` all work on the result.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def implicit_root(fn, static, u0, p):
+    """Solve `fn(u, p, static)[0] = 0` for `u` by Newton's method from `u0`.
+
+    **Arguments:**
+
+    - `fn`: module-level function `fn(u, p, static) -> (residual, outputs)` (hashable, so
+      that repeated calls reuse one compilation).
+    - `static`: hashable settings; `static.numerics` (a [`antherjax.numerics.Numerics`][])
+      must be its last element.
+    - `u0`: initial guess (not differentiated).
+    - `p`: parameters, differentiated through implicitly.
+
+    **Returns:** `(u, outputs, residual, converged)`; `converged` is a float 0/1 that is 1
+    only if Newton reported success and every residual and output is finite.
+    """
+    numerics = static[-1]
+    u0 = jax.lax.stop_gradient(u0)
+
+    def residual(u, args):
+        return fn(u, args, static)[0]
+
+    solver = optx.Newton(rtol=numerics.newton_tol, atol=numerics.newton_tol)
+    sol = optx.root_find(residual, solver, u0, p, throw=False, max_steps=numerics.max_newton)
+    u = sol.value
+    res, out = fn(u, p, static)
+    finite = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(res)) & jnp.all(jnp.isfinite(out))
+    converged = (sol.result == optx.RESULTS.successful) & finite
+    return u, out, res, converged.astype(u.dtype)
+
+
+@implicit_root.defjvp
+def _implicit_root_jvp(fn, static, primals, tangents):
+    u0, p = primals
+    _, dp = tangents
+    u, out, res, converged = implicit_root(fn, static, u0, p)
+    (jr_u, jo_u), (jr_p, jo_p) = jax.jacfwd(
+        lambda uu, pp: fn(uu, pp, static), argnums=(0, 1)
+    )(u, p)
+    du = -jnp.linalg.solve(jr_u, jr_p @ dp)
+    dout = jo_u @ du + jo_p @ dp
+    # The residual is zero along the solution family, so its tangent is too.
+    return (u, out, res, converged), (du, dout, jnp.zeros_like(res), jnp.zeros_like(converged))

@@ -1,0 +1,86 @@
+"""Numerical settings shared by the solvers, and the diffrax integration of the rod.
+
+The defaults were chosen from the work-precision benchmark (`antherjax bench`, README):
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import diffrax
+import jax.numpy as jnp
+
+from .rod import vector_field
+
+_SOLVERS = {
+    "tsit5": diffrax.Tsit5,
+    "dopri5": diffrax.Dopri5,
+    "dopri8": diffrax.Dopri8,
+    "heun": diffrax.Heun,
+    "bosh3": diffrax.Bosh3,
+    "kvaerno5": diffrax.Kvaerno5,
+}
+
+
+class Numerics(NamedTuple):
+    """Hashable solver settings (a static argument of every jitted solve).
+
+    **Arguments:**
+
+    - `solver`: diffrax solver name (`"tsit5"`, `"dopri5"`, `"dopri8"`, `"heun"`,
+      `"bosh3"`, `"kvaerno5"`).
+    - `rtol`, `atol`: the adaptive step-size controller's tolerances.
+    - `newton_tol`: Newton's tolerance on the (O(1)-scaled) shooting unknowns and residual.
+    - `max_steps`: integration step budget; exceeding it is reported as a failure.
+    - `max_newton`: Newton iteration budget.
+    """
+
+    solver: str = "dopri5"
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    newton_tol: float = 1e-10
+    max_steps: int = 4096
+    max_newton: int = 40
+
+
+DEFAULT = Numerics()
+
+
+def _make_solver(name: str):
+    try:
+        return _SOLVERS[name]()
+    except KeyError:
+        raise ValueError(f"unknown solver {name!r}; choose from {sorted(_SOLVERS)}") from None
+
+
+def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=None, adjoint=None):
+    """Integrate the rod equations over s ∈ [0, 1] from `state0 = (x, y, θ, m)`.
+
+    Returns the end state (shape (4,)) or, with `ts`, the states at those s (shape (n, 4)),
+    and the diffrax result code. `adjoint` defaults to forward mode, which is what Newton's
+    Jacobians need; implicit differentiation of the equilibria never reverse-differentiates
+    through this integration (see `implicit.py`).
+    """
+    solver = _make_solver(numerics.solver)
+    term = diffrax.ODETerm(lambda s, y, a: vector_field(s, y, a, formulation))
+    saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts)
+    sol = diffrax.diffeqsolve(
+        term,
+        solver,
+        t0=0.0,
+        t1=1.0,
+        dt0=None,
+        y0=state0,
+        args=(p, nx, ny, scale),
+        saveat=saveat,
+        stepsize_controller=diffrax.PIDController(rtol=numerics.rtol, atol=numerics.atol),
+        max_steps=numerics.max_steps,
+        adjoint=diffrax.ForwardMode() if adjoint is None else adjoint,
+        throw=False,
+    )
+    ys = sol.ys[0] if ts is None else sol.ys
+    return ys, sol.result == diffrax.RESULTS.successful, sol.stats["num_steps"]
+
+
+def zeros():
+    return jnp.zeros(())
