@@ -14,6 +14,7 @@ from .errors import AntherError, ConvergenceError, ParameterError  # noqa: E402
 from .params import AntherParams  # noqa: E402
 from .numerics import Numerics  # noqa: E402
 from .equilibrium import Equilibrium, Shape, equilibrium  # noqa: E402
+from .transitions import Transitions, transitions  # noqa: E402
 
 __all__ = [
     "AntherError",
@@ -23,6 +24,8 @@ __all__ = [
     "Numerics",
     "ParameterError",
     "Shape",
+    "Transitions",
     "equilibrium",
+    "transitions",
 ]
 __version__ = "0.1.0"

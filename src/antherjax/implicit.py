@@ -61,7 +61,7 @@ def _implicit_root_jvp(fn, static, primals, tangents):
     u0, p = primals
     _, dp = tangents
     u, out, res, converged = implicit_root(fn, static, u0, p)
-    (jr_u, jo_u), (jr_p, jo_p) = jax.jacfwd(
+    (jr_u, jr_p), (jo_u, jo_p) = jax.jacfwd(
         lambda uu, pp: fn(uu, pp, static), argnums=(0, 1)
     )(u, p)
     du = -jnp.linalg.solve(jr_u, jr_p @ dp)

@@ -1,0 +1,74 @@
+import math
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+import antherjax as aj
+
+
+def test_presets_match_model_md():
+    wt = aj.AntherParams.lily()
+    assert (float(wt.alpha), float(wt.beta), float(wt.phi)) == (1000.0, 0.2, 5.0)
+    assert float(wt.x0) == pytest.approx(1 / 3) and float(wt.theta0) == pytest.approx(2 * math.pi / 3)
+    mut = aj.AntherParams.mutant()
+    assert (float(mut.beta), float(mut.phi), float(mut.alpha)) == (0.4, 10.0, 1000.0)
+    ara = aj.AntherParams.arabidopsis()
+    assert float(ara.x0) == pytest.approx(0.06 / 0.19)
+    assert float(ara.phi) == pytest.approx(1000 * 0.2 * 4e-6 / 0.19e-3)
+    assert float(aj.AntherParams.lily(phi=7.0).phi) == 7.0
+
+
+def test_from_physical_applies_table_2():
+    p = aj.AntherParams.from_physical(
+        L0=2e-3, x0=0.67e-3, h=0.05e-3, D=2e-6, k_plus=100.0, k_minus=500.0
+    )
+    alpha = 500.0 * (2e-3) ** 2 / 2e-6
+    assert float(p.alpha) == pytest.approx(alpha)
+    assert float(p.beta) == pytest.approx(0.2)
+    assert float(p.phi) == pytest.approx(alpha * 0.2 * 0.05e-3 / 2e-3)
+    assert float(p.x0) == pytest.approx(0.335)
+    assert float(p.epsilon) == pytest.approx(0.05e-3 / 2e-3)
+
+
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("alpha", -1.0, "alpha must be > 0"),
+        ("beta", 0.0, "beta must be > 0"),
+        ("phi", float("nan"), "phi must be finite"),
+        ("x0", 1.0, "0 < x0 < 1"),
+        ("theta0", 4.0, "0 < theta0 <= pi"),
+        ("lambda_minus", float("inf"), "lambda_minus must be finite"),
+        ("alpha", "abc", "alpha must be a number"),
+    ],
+)
+def test_bad_parameters_raise_one_line(field, value, words):
+    with pytest.raises(aj.ParameterError) as info:
+        aj.AntherParams.lily(**{field: value})
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_bad_formulation_and_physical_values():
+    with pytest.raises(aj.ParameterError, match="formulation"):
+        aj.AntherParams(formulation="thick")
+    with pytest.raises(aj.ParameterError, match="D must be a positive"):
+        aj.AntherParams.from_physical(L0=2e-3, x0=1e-3, h=1e-5, D=-1.0, k_plus=1, k_minus=1)
+
+
+def test_constructor_is_transparent_to_jax_transformations():
+    def f(phi):
+        p = aj.AntherParams.lily(phi=phi)
+        return p.phi * p.alpha
+
+    assert float(jax.grad(f)(5.0)) == 1000.0
+    batched = jax.vmap(lambda b: aj.AntherParams.lily(beta=b).beta)(jnp.array([0.1, 0.3]))
+    assert batched.shape == (2,)
+
+
+def test_repr_and_replace():
+    p = aj.AntherParams.lily()
+    assert "alpha=1000" in repr(p) and "formulation='thin'" in repr(p)
+    q = p.replace(phi=10.0, formulation="offset")
+    assert float(q.phi) == 10.0 and q.formulation == "offset" and float(p.phi) == 5.0
+    assert p.to_vector(1.6).shape == (8,)
