@@ -56,7 +56,7 @@ def test_offset_formulation_moves_transitions_by_5_to_13_percent(lily_transition
         # MODEL.md §2: "moves the paper's transitions by 5–13 %" (whole percent, so ±0.5 %).
         shift = abs(off - thin) / thin
         assert 0.045 < shift < 0.135, (key, thin, off)
-        assert off > thin  # the offset epidermis has a longer lever arm: it closes earlier
+        assert off > thin  # every transition moves to larger λ0⁺ (wetter) in the offset form
 
 
 def test_transition_gradients_match_finite_differences():

@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from .newton import newton_solve
+
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
 def implicit_root(fn, static, u0, p):
@@ -44,13 +46,11 @@ def implicit_root(fn, static, u0, p):
     numerics = static[-1]
     u0 = jax.lax.stop_gradient(u0)
 
-    def residual(u, args):
-        return fn(u, args, static)[0]
-
-    solver = optx.Newton(rtol=numerics.newton_tol, atol=numerics.newton_tol)
-    sol = optx.root_find(residual, solver, u0, p, throw=False, max_steps=numerics.max_newton)
-    u = sol.value
-    res, out = fn(u, p, static)
+    sol = newton_solve(
+        lambda u, args: fn(u, args, static), u0, p,
+        tol=numerics.newton_tol, max_steps=numerics.max_newton,
+    )
+    u, res, out = sol.value, sol.state.f, sol.aux
     finite = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(res)) & jnp.all(jnp.isfinite(out))
     converged = (sol.result == optx.RESULTS.successful) & finite
     return u, out, res, converged.astype(u.dtype)

@@ -1,6 +1,9 @@
 """Numerical settings shared by the solvers, and the diffrax integration of the rod.
 
-The defaults were chosen from the work-precision benchmark (`antherjax bench`, README):
+Default: Dopri5 with rtol = atol = 1e-11. On the wild-type case II solve it reaches an error
+of about 2e-11 in (m(0), F) — as accurate as SciPy's DOP853 shooting at rtol 1e-10 — in
+about 0.5 ms warm; Tsit5 and Dopri8 were slower at equal error on this problem
+(`benchmarks/bench_equilibrium.py`, README "Speed").
 """
 
 from __future__ import annotations
@@ -8,7 +11,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import diffrax
-import jax.numpy as jnp
 
 from .rod import vector_field
 
@@ -36,8 +38,8 @@ class Numerics(NamedTuple):
     """
 
     solver: str = "dopri5"
-    rtol: float = 1e-10
-    atol: float = 1e-10
+    rtol: float = 1e-11
+    atol: float = 1e-11
     newton_tol: float = 1e-10
     max_steps: int = 4096
     max_newton: int = 40
@@ -81,6 +83,3 @@ def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=N
     ys = sol.ys[0] if ts is None else sol.ys
     return ys, sol.result == diffrax.RESULTS.successful, sol.stats["num_steps"]
 
-
-def zeros():
-    return jnp.zeros(())
