@@ -42,7 +42,7 @@ LAM = 1.6
 GUESS = (-1.2, 1.4)
 
 
-def _median_time(fn, n, warmup=2):
+def _median_time(fn, n, warmup=10):
     for _ in range(warmup):
         out = fn()
     times = []
@@ -73,8 +73,8 @@ def main(argv=None):
     tr = transitions(params)
 
     def run_a():
-        u, end, res, ok = solve_ii(u0, pvec)
-        u.block_until_ready()
+        # One transfer of the whole result: indexing a device array dispatches a JAX op.
+        u, end, res, ok = jax.device_get(solve_ii(u0, pvec))
         return float(u[0]), float(u[1]), bool(ok)
 
     def eq_tuple(eq):

@@ -15,6 +15,7 @@ equilibrium, differentiable in every parameter and λ0⁺ by implicit differenti
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Literal
 
@@ -166,10 +167,12 @@ def select_case(branches: ClosedBranches, lam_plus, path: str):
     )
 
 
-@eqx.filter_jit
-def _solve(params: AntherParams, lam_plus, branches, path: str, numerics: Numerics):
-    static = (params.formulation, numerics)
-    p = params.to_vector(lam_plus)
+@functools.partial(jax.jit, static_argnums=(2, 3, 4))
+def _solve(p, branches, formulation: str, path: str, numerics: Numerics):
+    """Jitted core on the packed parameter vector: the fields of an `Equilibrium`, and the
+    reason code of the branch location."""
+    static = (formulation, numerics)
+    lam_plus = p[rod.LAMBDA_PLUS]
     if branches is None:
         branches = locate(p, static)
     case = select_case(branches, lam_plus, path)
@@ -192,8 +195,7 @@ def _solve(params: AntherParams, lam_plus, branches, path: str, numerics: Numeri
     result = jnp.select(
         [~branches.ok, conv == 0, ~admissible, ~stretch_ok], [2, 1, 3, 4], 0
     )
-    eq = Equilibrium(
-        params=params,
+    fields = dict(
         lambda_plus=lam_plus,
         case_code=case,
         moment_base=m0,
@@ -201,11 +203,10 @@ def _solve(params: AntherParams, lam_plus, branches, path: str, numerics: Numeri
         contact_s=sc,
         y_symmetry=tip[1],
         tip=tip,
-        stable=jnp.array(True),
+        stable=jnp.ones((), dtype=bool),
         result=result,
-        numerics=numerics,
     )
-    return eq, branches.reason
+    return fields, branches.reason
 
 
 def _check_lambda_plus(lambda_plus):
@@ -258,8 +259,9 @@ def equilibrium(
     if path not in ("dehydration", "rehydration"):
         raise ParameterError(f"path must be 'dehydration' or 'rehydration', got {path!r}")
     _check_lambda_plus(lambda_plus)
-    lam = jnp.asarray(lambda_plus, dtype=jnp.float64)
-    eq, reason = _solve(params, lam, _branches_of(transitions), path, numerics)
+    p = params.to_vector(lambda_plus)
+    fields, reason = _solve(p, _branches_of(transitions), params.formulation, path, numerics)
+    eq = Equilibrium(params=params, numerics=numerics, **fields)
     if throw:
         if _is_concrete(eq.result):
             code = int(eq.result)
@@ -268,7 +270,7 @@ def equilibrium(
                 if code == 2:
                     detail += ": " + REASONS[int(reason)]
                 raise ConvergenceError(
-                    f"no equilibrium at lambda_plus={float(lam):g} ({path}): {detail}"
+                    f"no equilibrium at lambda_plus={float(eq.lambda_plus):g} ({path}): {detail}"
                 )
         else:
             eq = eqx.error_if(eq, eq.result != 0, "antherjax.equilibrium did not converge")

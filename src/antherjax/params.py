@@ -8,6 +8,7 @@ from typing import Literal
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .errors import ParameterError
@@ -90,7 +91,9 @@ class AntherParams(eqx.Module):
         for name, value in values.items():
             if _is_concrete(value):
                 try:
-                    value = jnp.asarray(value, dtype=jnp.float64)
+                    # NumPy, not jnp: constructing and validating a parameter set then costs
+                    # microseconds instead of a device round trip per field.
+                    value = np.asarray(value, dtype=np.float64)
                 except (TypeError, ValueError):
                     raise ParameterError(f"{name} must be a number, got {value!r}") from None
             setattr(self, name, value)
@@ -110,10 +113,10 @@ class AntherParams(eqx.Module):
             value = getattr(self, name)
             if not _is_concrete(value):
                 continue
-            if jnp.ndim(value) != 0:
+            if np.ndim(value) != 0:
                 # Batched parameter sets (sweeps) are checked elementwise.
-                arr = jnp.asarray(value)
-                if not bool(jnp.all(jnp.isfinite(arr))):
+                arr = np.asarray(value)
+                if not bool(np.all(np.isfinite(arr))):
                     raise ParameterError(f"{name} must be finite")
                 if not all(ok(float(v)) for v in arr.ravel()):
                     raise ParameterError(f"{name} {message}")
@@ -210,11 +213,15 @@ class AntherParams(eqx.Module):
         return type(self)(**values)
 
     def to_vector(self, lambda_plus: ArrayLike) -> Float[Array, "8"]:
-        """Pack the fields (in `FIELDS` order) and λ0⁺ into one vector for the solvers."""
-        return jnp.stack(
-            [jnp.asarray(getattr(self, n), dtype=jnp.float64) for n in FIELDS]
-            + [jnp.asarray(lambda_plus, dtype=jnp.float64)]
-        )
+        """Pack the fields (in `FIELDS` order) and λ0⁺ into one vector for the solvers.
+
+        Concrete values give a NumPy vector (one transfer when it enters a jitted solve);
+        traced values a JAX one.
+        """
+        values = [getattr(self, n) for n in FIELDS] + [lambda_plus]
+        if all(_is_concrete(v) and not isinstance(v, jax.Array) for v in values):
+            return np.array([np.float64(v) for v in values])
+        return jnp.stack([jnp.asarray(v, dtype=jnp.float64) for v in values])
 
     @property
     def epsilon(self):
