@@ -16,6 +16,7 @@ venv: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/antherjax demo --out out
+	$(BIN)/antherjax figures --out out
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests

@@ -27,3 +27,8 @@ def central_difference(f, x, h):
         e[i] = h[i] if np.ndim(h) else h
         cols.append((np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * e[i]))
     return np.stack(cols, axis=-1)
+
+
+@pytest.fixture(scope="session")
+def lily_diagram(lily, lily_transitions):
+    return aj.continuation(lily, transitions=lily_transitions)

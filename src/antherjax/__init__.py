@@ -15,16 +15,19 @@ from .params import AntherParams  # noqa: E402
 from .numerics import Numerics  # noqa: E402
 from .equilibrium import Equilibrium, Shape, equilibrium  # noqa: E402
 from .transitions import Transitions, transitions  # noqa: E402
+from .continuation import BifurcationDiagram, continuation  # noqa: E402
 
 __all__ = [
     "AntherError",
     "AntherParams",
+    "BifurcationDiagram",
     "ConvergenceError",
     "Equilibrium",
     "Numerics",
     "ParameterError",
     "Shape",
     "Transitions",
+    "continuation",
     "equilibrium",
     "transitions",
 ]

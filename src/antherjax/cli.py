@@ -132,6 +132,15 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_figures(args) -> int:
+    from .figures import write_all
+
+    start = time.perf_counter()
+    write_all(args.out, progress=print)
+    print(f"figures written to {args.out}/ in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="antherjax", description="Differentiable biomechanics of anther opening."
@@ -147,6 +156,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_tr = sub.add_parser("transitions", help="opening, snap-through, fold and release")
     _add_param_flags(p_tr)
     p_tr.set_defaults(func=_cmd_transitions)
+
+    p_fig = sub.add_parser("figures", help="write the paper's figures (2a, 2b, 3, S4, S5) as PNG")
+    p_fig.add_argument("--out", default="out")
+    p_fig.set_defaults(func=_cmd_figures)
 
     p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
     p_demo.add_argument("--out", default="out")

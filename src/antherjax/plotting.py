@@ -60,3 +60,68 @@ def plot_configurations(equilibria, ax=None, *, title: str | None = None):
     if title:
         ax.set_title(title)
     return ax
+
+
+def _arrow(ax, lam, y, colour, ls, frac=0.5, offset=0.0):
+    """An arrowhead along a polyline at fraction `frac` of its points, shifted by `offset` in y
+    (the rehydration arrows run beside the curve, as the paper's dashed arrows do)."""
+    lam, y = np.asarray(lam), np.asarray(y) + offset
+    if len(lam) < 3:
+        return
+    i = int(np.clip(frac * (len(lam) - 1), 0, len(lam) - 2))
+    ax.annotate(
+        "", xy=(lam[i + 1], y[i + 1]), xytext=(lam[i], y[i]),
+        arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.0, ls=ls, mutation_scale=14),
+    )
+
+
+def plot_bifurcation(diagram, ax=None, *, paths: bool = True, colours=None, grey: bool = False,
+                     label_prefix: str = ""):
+    """Fig. 2b: y at the symmetry line against λ0⁺.
+
+    Stable branches solid, unstable dashed, a colour per case (I green, II red, III blue);
+    with `paths`, black arrows for the dehydration path (solid) and the rehydration path
+    (dashed), and the jumps at the snap-through and the fold. `grey` draws every branch in grey
+    (the wild-type reference of Fig. 3).
+
+    **Returns:** the Axes.
+    """
+    ax = _axes(ax)
+    colours = dict(CASE_COLOURS if colours is None else colours)
+    if grey:
+        colours = {k: "0.65" for k in colours}
+    for case, branch in diagram.branches.items():
+        lam, y, stable = branch.lambda_plus, branch.y_symmetry, branch.stable
+        if case == "III":
+            # Two pieces: open (below the opening) and coiled (above the release).
+            gap = np.where(np.diff(lam) > 0.05)[0]
+            lam, y = np.insert(lam, gap + 1, np.nan), np.insert(y, gap + 1, np.nan)
+            ax.plot(lam, y, color=colours[case], lw=1.8, label=f"{label_prefix}case III")
+            continue
+        for mask, ls, tag in ((stable, "-", ""), (~stable, "--", " (unstable)")):
+            if not np.any(mask):
+                continue
+            # Keep the curve connected where stability changes (shared end point).
+            idx = np.where(mask)[0]
+            idx = np.unique(np.clip(np.concatenate([idx, idx + 1]), 0, len(lam) - 1))
+            idx = idx[mask[idx] | np.roll(mask, 1)[idx]]
+            ax.plot(lam[idx], y[idx], color=colours[case], ls=ls, lw=1.8,
+                    label=f"{label_prefix}case {case}{tag}")
+    if paths and not grey:
+        for seg_lam, seg_y, case in diagram.dehydration_path():
+            if case == "jump":
+                ax.annotate("", xy=(seg_lam[1], seg_y[1]), xytext=(seg_lam[0], seg_y[0]),
+                            arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0))
+            else:
+                _arrow(ax, seg_lam, seg_y, "k", "-")
+        for seg_lam, seg_y, case in diagram.rehydration_path():
+            if case == "jump":
+                ax.annotate("", xy=(seg_lam[1], seg_y[1]), xytext=(seg_lam[0], seg_y[0]),
+                            arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, ls="--"))
+            else:
+                _arrow(ax, seg_lam, seg_y, "k", "--", frac=0.6, offset=-0.04)
+    hi, lo = diagram.lambda_range
+    ax.set_xlim(lo, hi)
+    ax.set_xlabel("λ0⁺ (epidermal resting stretch; falls with dehydration)")
+    ax.set_ylabel("y at the symmetry line / L0")
+    return ax
