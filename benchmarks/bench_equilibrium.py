@@ -20,9 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import sys
 import time
 
 import jax
@@ -35,8 +33,7 @@ from antherjax.implicit import implicit_root
 from antherjax.numerics import DEFAULT
 from antherjax.transitions import transitions
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
-import peers  # noqa: E402
+from antherjax import peers
 
 LAM = 1.6
 GUESS = (-1.2, 1.4)

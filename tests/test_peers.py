@@ -1,16 +1,15 @@
-"""antherjax against independent SciPy peers (tests/peers.py shares no code with antherjax).
+"""antherjax against independent SciPy peers (antherjax.peers shares no code with the solvers).
 
 Peers: solve_ivp (DOP853) + fsolve shooting, solve_bvp collocation, and the α → ∞ elastica
 in closed form (incomplete elliptic integrals). antherjax solves to a Newton tolerance of
-1e-10 with dopri5 at rtol = atol = 1e-10, so 1e-7 relative is a comfortable but meaningful
-bar (a wrong equation or boundary condition moves these numbers at O(1e-2) or more).
+1e-10 with dopri5 at rtol = atol = 1e-11; the worst measured disagreement is 6e-10, so 1e-8
+relative is a meaningful bar (a wrong equation or boundary condition moves these numbers at
+O(1e-2) or more).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
@@ -18,10 +17,9 @@ import pytest
 import antherjax as aj
 from antherjax.transitions import transitions  # = aj.transitions
 
-sys.path.insert(0, os.path.dirname(__file__))
-import peers  # noqa: E402
+from antherjax import peers
 
-REL = 1e-7  # m0, F, s_c, y_symmetry
+REL = 1e-8  # m0, F, s_c, y_symmetry
 SHAPE_ABS = 1e-6  # x(s), y(s) against solve_bvp's collocation polynomial
 
 # λ0⁺, path, rough independent guess (m0, F) for the peers (not taken from antherjax).

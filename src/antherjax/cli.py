@@ -141,6 +141,12 @@ def _cmd_figures(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from .bench import main as bench_main
+
+    return bench_main(quick=args.quick, as_json=args.json, plot_path=args.plot)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="antherjax", description="Differentiable biomechanics of anther opening."
@@ -160,6 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_fig = sub.add_parser("figures", help="write the paper's figures (2a, 2b, 3, S4, S5) as PNG")
     p_fig.add_argument("--out", default="out")
     p_fig.set_defaults(func=_cmd_figures)
+
+    p_bench = sub.add_parser("bench", help="work-precision benchmark against SciPy peers")
+    p_bench.add_argument("--quick", action="store_true", help="fewer repeats, no transitions")
+    p_bench.add_argument("--json", action="store_true")
+    p_bench.add_argument("--plot", default=None, help="write the work-precision PNG here")
+    p_bench.set_defaults(func=_cmd_bench)
 
     p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
     p_demo.add_argument("--out", default="out")

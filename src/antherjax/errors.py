@@ -11,3 +11,7 @@ class ParameterError(AntherError, ValueError):
 
 class ConvergenceError(AntherError, RuntimeError):
     """A Newton shooting solve did not converge, or its answer failed a check."""
+
+
+class InputError(AntherError, ValueError):
+    """A missing, malformed or degenerate input file (e.g. a traced outline)."""

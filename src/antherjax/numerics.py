@@ -55,13 +55,16 @@ def _make_solver(name: str):
         raise ValueError(f"unknown solver {name!r}; choose from {sorted(_SOLVERS)}") from None
 
 
-def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=None, adjoint=None):
+def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=None, adjoint=None,
+              tolerance=None):
     """Integrate the rod equations over s ∈ [0, 1] from `state0 = (x, y, θ, m)`.
 
     Returns the end state (shape (4,)) or, with `ts`, the states at those s (shape (n, 4)),
-    and the diffrax result code. `adjoint` defaults to forward mode, which is what Newton's
-    Jacobians need; implicit differentiation of the equilibria never reverse-differentiates
-    through this integration (see `implicit.py`).
+    the success flag and the number of steps. `adjoint` defaults to forward mode, which is what
+    Newton's Jacobians need; implicit differentiation of the equilibria never
+    reverse-differentiates through this integration (see `implicit.py`). `tolerance`, if given,
+    replaces `numerics.rtol` and `numerics.atol` and may be a traced array (one compilation for a
+    whole work-precision sweep).
     """
     solver = _make_solver(numerics.solver)
     term = diffrax.ODETerm(lambda s, y, a: vector_field(s, y, a, formulation))
@@ -75,7 +78,10 @@ def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=N
         y0=state0,
         args=(p, nx, ny, scale),
         saveat=saveat,
-        stepsize_controller=diffrax.PIDController(rtol=numerics.rtol, atol=numerics.atol),
+        stepsize_controller=diffrax.PIDController(
+            rtol=numerics.rtol if tolerance is None else tolerance,
+            atol=numerics.atol if tolerance is None else tolerance,
+        ),
         max_steps=numerics.max_steps,
         adjoint=diffrax.ForwardMode() if adjoint is None else adjoint,
         throw=False,

@@ -1,5 +1,8 @@
 """Independent NumPy/SciPy peers of the antherjax solvers (no antherjax code is used).
 
+Needs SciPy (the `dev` extra). Used by the tests and by `antherjax bench` as a reference
+that shares no code with the JAX solvers.
+
 Written directly from MODEL.md §2–3. Parameters are a plain dict with the keys
 ``alpha, beta, phi, kappa0, lambda_minus, x0, theta0`` (and optionally ``formulation``,
 "thin" or "offset"); λ0⁺ is passed separately.
