@@ -158,8 +158,8 @@ def figure_s4(
     3. bending moment $m$, scaled on $D^*/L_0^*$ (1 mN for the lily); zero on unloaded
        parts (case III, and beyond the contact point $s_c$ in case I).
 
-    One curve per $\lambda_0^+$, coloured by case (I green, II red, III blue), lighter for wetter
-    states within a case. A $\lambda_0^+$ whose solve fails is skipped with a `RuntimeWarning`.
+    One curve per $\lambda_0^+$, coloured by case (I green, II red, III blue), from dark to light
+    in the order given within each case. A $\lambda_0^+$ whose solve fails is skipped with a `RuntimeWarning`.
 
     **Arguments:**
 
