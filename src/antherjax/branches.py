@@ -53,6 +53,7 @@ class ClosedBranches(eqx.Module):
     fold_index: Array
     fold: Float[Array, " 3"]
     has_fold: Bool[Array, ""]
+    always_open: Bool[Array, ""]
     ok: Bool[Array, ""]
     reason: Array  # 0 ok, see REASONS
 
@@ -118,6 +119,47 @@ def _continue(fn, static, q_base, coords, start):
     return us, ok
 
 
+def free_arc_events(p, static) -> dict:
+    """Opening and release hydrations from the unloaded wall alone (closed-form arcs).
+
+    Scans λ0⁺ (through the free turning angle ψ) for where the free arc first crosses x = 0 and
+    where it first fits inside x ≥ 0 again, then refines each by Newton on its closed-form
+    condition. No integration: cheap enough for sweeps over 10⁴–10⁶ parameter sets.
+    """
+    formulation, _ = static
+    p = jnp.asarray(p)
+    lams = _lambda_for_turning(p, jnp.linspace(*_PSI_RANGE, _SCAN))
+    min_x = jax.vmap(lambda l: _free_min_x(p, l, formulation))(lams)
+    crossing = min_x < 0.0
+    i_open = jnp.argmax(crossing)
+    reopen = (~crossing) & (jnp.arange(_SCAN) > i_open)
+    i_release = jnp.argmax(reopen)
+    has_release = jnp.any(reopen)
+
+    guess_open = _interp_bracket(lams, min_x, jnp.maximum(i_open, 1))
+    u_open, tip_open, _, ok_open = implicit_root(shooting.opening, static, guess_open[None], p)
+    # Re-admissible at high hydration either by the leftmost point of the coiling arc leaving
+    # x = 0 inside the wall (the release proper, s_c < 1), or — for wide locules — by the tip
+    # curling back across x = 0 (the leftmost point would lie beyond the tip, s_c > 1).
+    guess_rel = _interp_bracket(lams, min_x, jnp.maximum(i_release, 1))
+    u_int, sc_int, _, ok_int = implicit_root(release_residual, static, guess_rel[None], p)
+    u_tip, _, _, ok_tip = implicit_root(shooting.opening, static, guess_rel[None], p)
+    interior = (ok_int > 0) & (sc_int[0] <= 1.0)
+    u_rel = jnp.where(interior, u_int, u_tip)
+    sc_rel = jnp.where(interior, sc_int, 1.0)
+    released = has_release & jnp.where(interior, ok_int > 0, ok_tip > 0)
+    return dict(
+        opening=u_open[0],
+        opening_tip_angle=tip_open[2],
+        ok_open=ok_open,
+        tip_first=tip_open[2] < shooting.THREE_HALVES_PI,
+        never_closes=~jnp.any(crossing),
+        closed_at_start=crossing[0],
+        release=jnp.where(released, u_rel[0], jnp.inf),
+        release_contact=jnp.where(released, sc_rel[0], 0.0),
+    )
+
+
 def locate(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I) -> ClosedBranches:
     """Locate the opening, release, the case II and case I branches and the fold.
 
@@ -129,30 +171,14 @@ def locate(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I) -> C
     **Returns:** a [`antherjax.branches.ClosedBranches`][]; `ok` is False and `reason` says
     why when the family could not be traced.
     """
-    formulation, _ = static
     p = jax.lax.stop_gradient(p)
-
-    # 1. Scan the unloaded wall over hydration: closed-form arcs, no integration.
-    lams = _lambda_for_turning(p, jnp.linspace(*_PSI_RANGE, _SCAN))
-    min_x = jax.vmap(lambda l: _free_min_x(p, l, formulation))(lams)
-    crossing = min_x < 0.0
-    i_open = jnp.argmax(crossing)
-    never_closes = ~jnp.any(crossing)
-    closed_at_start = crossing[0]
-    reopen = (~crossing) & (jnp.arange(_SCAN) > i_open)
-    i_release = jnp.argmax(reopen)
-    has_release = jnp.any(reopen)
-
-    guess_open = _interp_bracket(lams, min_x, jnp.maximum(i_open, 1))
-    u_open, tip_open, _, ok_open = implicit_root(shooting.opening, static, guess_open[None], p)
-    lam_open = u_open[0]
-    theta_open = tip_open[2]
-    tip_first = theta_open < shooting.THREE_HALVES_PI
-
-    guess_rel = _interp_bracket(lams, min_x, jnp.maximum(i_release, 1))
-    u_rel, sc_rel, _, ok_rel = implicit_root(release_residual, static, guess_rel[None], p)
-    lam_release = jnp.where(has_release & (ok_rel > 0), u_rel[0], jnp.inf)
-    sc_release = jnp.where(has_release & (ok_rel > 0), sc_rel[0], 0.0)
+    free = free_arc_events(p, static)
+    # A wall that never reaches the symmetry line is open at every hydration.
+    lam_open = jnp.where(free["never_closes"], jnp.inf, free["opening"])
+    theta_open = free["opening_tip_angle"]
+    lam_release, sc_release = free["release"], free["release_contact"]
+    never_closes, closed_at_start = free["never_closes"], free["closed_at_start"]
+    tip_first, ok_open = free["tip_first"], free["ok_open"]
 
     # 2. Case II: tip angle from the opening (exact: m0 = F = 0) to the tangency 3π/2.
     tip_angles = jnp.linspace(theta_open, shooting.THREE_HALVES_PI, n_case_ii)
@@ -192,6 +218,7 @@ def locate(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I) -> C
         fold_index=k_fold,
         fold=fold,
         has_fold=interior,
+        always_open=never_closes,
         ok=reason == 0,
         reason=reason,
     )

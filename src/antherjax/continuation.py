@@ -264,6 +264,11 @@ def continuation(
     b = tr.branches
     opening, snap = float(tr.opening), float(tr.snap_through)
     release = float(tr.release)
+    if not (np.isfinite(opening) and np.isfinite(snap)):
+        raise ConvergenceError(
+            "continuation needs a closed family from the opening to a snap-through; for these "
+            f"parameters it has none ({tr!r}); use equilibrium() for single states"
+        )
 
     # Case II from the opening (exact) to the tangency θ(1) = 3π/2.
     z0 = np.array([0.0, 0.0, opening])

@@ -160,11 +160,10 @@ def select_case(branches: ClosedBranches, lam_plus, path: str):
     """Case code (1, 2, 3) reached along `path` at λ0⁺ (see the module docstring's table)."""
     snap_through = branches.case_ii[-1, 2]
     upper_ii = snap_through if path == "dehydration" else branches.fold[2]
-    return jnp.where(
-        lam_plus <= branches.opening,
-        3,
-        jnp.where(lam_plus <= upper_ii, 2, jnp.where(lam_plus <= branches.release, 1, 3)),
-    )
+    # Open when the free arc is admissible: below the opening, or above the release (which for
+    # wide locules can come before the snap-through: the closed family then ends there).
+    open_ = (lam_plus <= branches.opening) | (lam_plus > branches.release)
+    return jnp.where(open_, 3, jnp.where(lam_plus <= upper_ii, 2, 1))
 
 
 @functools.partial(jax.jit, static_argnums=(2, 3, 4))
@@ -193,7 +192,9 @@ def _solve(p, branches, formulation: str, path: str, numerics: Numerics):
     # λ = (N·t + αλ0⁻ + αβλ0⁺)/(α(1+β)) ≥ (−F + αλ0⁻ + αβλ0⁺)/(α(1+β)) since |N·t| ≤ F.
     stretch_ok = force < p[rod.ALPHA] * (p[rod.LAMBDA_MINUS] + p[rod.BETA] * lam_plus)
     result = jnp.select(
-        [~branches.ok, conv == 0, ~admissible, ~stretch_ok], [2, 1, 3, 4], 0
+        [~branches.ok & ~(branches.always_open & (case == 3)), conv == 0, ~admissible, ~stretch_ok],
+        [2, 1, 3, 4],
+        0,
     )
     fields = dict(
         lambda_plus=lam_plus,

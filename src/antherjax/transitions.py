@@ -14,6 +14,9 @@ Gradients come from the implicit function theorem on those systems
 
 from __future__ import annotations
 
+import functools
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -31,7 +34,9 @@ class Transitions(eqx.Module):
     """Critical hydrations of one parameter set.
 
     **Fields:** `opening`, `snap_through`, `fold`, `release` (λ0⁺ values; `fold` equals
-    `snap_through` when the case II branch has no turning point, i.e. no hysteresis),
+    `snap_through` when the case II branch has no turning point, i.e. no hysteresis; for wide
+    locules the closed family can end at the release, before the tangency — then
+    `snap_through` (and a fold beyond the release) is NaN: the wall re-opens instead),
     `hysteresis` (whether fold > snap-through), `converged`, and `branches` (the samples of the
     closed branches, reusable by [`antherjax.equilibrium`][] as initial guesses).
     """
@@ -46,11 +51,17 @@ class Transitions(eqx.Module):
     branches: ClosedBranches
 
     def to_dict(self) -> dict:
+        """JSON-ready values; a transition that does not occur is None."""
+
+        def value(x):
+            v = float(x)
+            return v if math.isfinite(v) else None
+
         return {
-            "opening": float(self.opening),
-            "snap_through": float(self.snap_through),
-            "fold": float(self.fold),
-            "release": float(self.release),
+            "opening": value(self.opening),
+            "snap_through": value(self.snap_through),
+            "fold": value(self.fold),
+            "release": value(self.release),
             "hysteresis": bool(self.hysteresis),
         }
 
@@ -65,10 +76,8 @@ class Transitions(eqx.Module):
             return "Transitions(<traced>)"
 
 
-@eqx.filter_jit
-def _transitions(params: AntherParams, numerics: Numerics) -> Transitions:
-    static = (params.formulation, numerics)
-    p = params.to_vector(0.0)
+def transitions_of_vector(p, static) -> Transitions:
+    """The transitions of the packed parameter vector `p` (traceable; vmappable for sweeps)."""
     b = locate(p, static)
     u_open, _, _, ok_open = implicit_root(shooting.opening, static, b.opening[None], p)
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
@@ -76,7 +85,16 @@ def _transitions(params: AntherParams, numerics: Numerics) -> Transitions:
     u_fold, _, _, ok_fold = implicit_root(shooting.case_ii_fold, static, b.fold, p)
     u_rel, _, _, ok_rel = implicit_root(release_residual, static, b.release[None], p)
     fold = jnp.where(b.has_fold, u_fold[2], u_tan[2])
+    # The refinement of a tip-type release (s_c = 1, wide locules) is the opening condition.
+    u_rel_tip, _, _, ok_rel_tip = implicit_root(shooting.opening, static, b.release[None], p)
+    tip_release = b.release_contact >= 1.0
+    u_rel = jnp.where(tip_release, u_rel_tip, u_rel)
+    ok_rel = jnp.where(tip_release, ok_rel_tip, ok_rel)
     release = jnp.where(jnp.isfinite(b.release), u_rel[0], jnp.inf)
+    # Past the release the free arc is admissible again and the closed family has ended: a
+    # snap-through or fold beyond it is not a physical transition.
+    snap = jnp.where(u_tan[2] < release, u_tan[2], jnp.nan)
+    fold = jnp.where(fold < release, fold, jnp.nan)
     ok = (
         b.ok
         & (ok_open > 0)
@@ -86,14 +104,19 @@ def _transitions(params: AntherParams, numerics: Numerics) -> Transitions:
     )
     return Transitions(
         opening=u_open[0],
-        snap_through=u_tan[2],
+        snap_through=snap,
         fold=fold,
         release=release,
-        hysteresis=b.has_fold,
+        hysteresis=b.has_fold & jnp.isfinite(fold) & jnp.isfinite(snap),
         converged=ok,
         reason=b.reason,
         branches=b,
     )
+
+
+@functools.partial(jax.jit, static_argnums=(1,))
+def _transitions(p, static) -> Transitions:
+    return transitions_of_vector(p, static)
 
 
 def transitions(
@@ -109,7 +132,7 @@ def transitions(
 
     **Returns:** a [`antherjax.Transitions`][], differentiable in every field of `params`.
     """
-    tr = _transitions(params, numerics)
+    tr = _transitions(params.to_vector(0.0), (params.formulation, numerics))
     if throw:
         if _is_concrete(tr.converged):
             if not bool(tr.converged):
