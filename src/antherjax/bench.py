@@ -140,9 +140,6 @@ def run(quick: bool = False, progress=None) -> dict:
 
 def plot(result: dict, path: str) -> None:
     """Work-precision diagram: error against time, one curve per solver, one panel per problem."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     problems = sorted({r["problem"] for r in result["rows"]}, key=["finite_alpha", "elastica",

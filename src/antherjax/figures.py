@@ -19,10 +19,7 @@ NORMAL_RANGE = (1.3, 1.9)
 
 
 def _pyplot():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-        matplotlib.use("Agg")
+    # The backend is the caller's choice (the CLI selects Agg; Jupyter its inline backend).
     import matplotlib.pyplot as plt
 
     return plt
