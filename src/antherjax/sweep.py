@@ -88,8 +88,8 @@ def sweep(
     quantity: str = "opening",
     lambda_plus=1.6,
     path: str = "dehydration",
-    method: str = "vmap",
-    batch_size: int | None = 64,
+    method: str | None = None,
+    batch_size: int | None = None,
     devices=None,
     numerics: Numerics = DEFAULT,
 ) -> dict:
@@ -101,13 +101,22 @@ def sweep(
       broadcast).
     - `quantity`: `"opening"`, `"transitions"` or `"equilibrium"`.
     - `lambda_plus`: λ0⁺ (scalar or per set) for `"equilibrium"`; `path`: its path.
-    - `method`: `"vmap"` or `"map"` (`jax.lax.map` in chunks of `batch_size`).
+    - `method`: `"vmap"` or `"map"` (`jax.lax.map`, sequential or in chunks of `batch_size`).
+      Default: `"map"` — measured fastest on CPU for every quantity
+      (`benchmarks/bench_sweep.py`); for `"equilibrium"` by far, since under `vmap` the case
+      switch becomes a select and every lane runs every case's Newton solve.
+    - `batch_size`: chunk size of `"map"` (default 256 for `"opening"`, sequential otherwise:
+      an adaptive solve under `vmap` runs every lane to the slowest).
     - `devices`: devices to shard over (default: all local devices).
 
     **Returns:** a dict of NumPy arrays of length n (`"ok"` marks converged sets).
     """
     if quantity not in QUANTITIES:
         raise ParameterError(f"quantity must be one of {QUANTITIES}, got {quantity!r}")
+    method = "map" if method is None else method
+    if batch_size is None and quantity == "opening":
+        # Closed-form arcs have no adaptive loops: chunks vectorise well.
+        batch_size = 256
     if method not in ("vmap", "map"):
         raise ParameterError(f"method must be 'vmap' or 'map', got {method!r}")
     columns = [np.asarray(getattr(params, name), dtype=np.float64) for name in FIELDS]
