@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 
 import jax
 import jax.numpy as jnp
@@ -34,20 +32,10 @@ from antherjax.numerics import DEFAULT
 from antherjax.transitions import transitions
 
 from antherjax import peers
+from antherjax.bench import median_time
 
 LAM = 1.6
 GUESS = (-1.2, 1.4)
-
-
-def _median_time(fn, n, warmup=10):
-    for _ in range(warmup):
-        out = fn()
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main(argv=None):
@@ -101,7 +89,7 @@ def main(argv=None):
     ]
     rows = {}
     for key, label, fn, n in cases:
-        t, (m0, force, ok) = _median_time(fn, n)
+        t, (m0, force, ok) = median_time(fn, n, warmup=10)
         rows[key] = dict(
             label=label,
             runs=n,

@@ -56,8 +56,10 @@ def _solve(u0, p, tolerance, solver: str):
     return sol.value
 
 
-def _median_time(fn, repeats):
-    fn()
+def median_time(fn, repeats, warmup=1):
+    """Median wall time of `fn()` over `repeats` calls after `warmup` calls; and its last value."""
+    for _ in range(warmup):
+        out = fn()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -75,19 +77,19 @@ def _problem_rows(problem, params, reference, repeats, tolerances, progress):
     for solver in SOLVERS:
         for tol in tolerances:
             tol_arr = jnp.asarray(tol)
-            t, u = _median_time(lambda: np.asarray(_solve(u0, p, tol_arr, solver)), repeats)
+            t, u = median_time(lambda: np.asarray(_solve(u0, p, tol_arr, solver)), repeats)
             err = float(np.max(np.abs(u - reference)))
             rows.append(dict(problem=problem, solver=solver, rtol=tol, error=err, time_s=t))
             progress(f"  {problem:12s} {solver:9s} rtol {tol:.0e}  error {err:.1e}  {t * 1e3:8.3f} ms")
     prm = peers.params(alpha=float(params.alpha))
     peer_repeats = max(3, repeats // 10)
     for tol in tolerances:
-        t, r = _median_time(lambda: peers.shoot_case_ii(prm, LAMBDA_PLUS, GUESS, rtol=tol), peer_repeats)
+        t, r = median_time(lambda: peers.shoot_case_ii(prm, LAMBDA_PLUS, GUESS, rtol=tol), peer_repeats)
         err = float(max(abs(r["m0"] - reference[0]), abs(r["F"] - reference[1])))
         rows.append(dict(problem=problem, solver="scipy-shooting", rtol=tol, error=err, time_s=t))
         progress(f"  {problem:12s} scipy-shooting rtol {tol:.0e}  error {err:.1e}  {t * 1e3:8.3f} ms")
     for tol in (1e-6, 1e-8, 1e-10):
-        t, r = _median_time(lambda: peers.bvp_case_ii(prm, LAMBDA_PLUS, GUESS, tol=tol), peer_repeats)
+        t, r = median_time(lambda: peers.bvp_case_ii(prm, LAMBDA_PLUS, GUESS, tol=tol), peer_repeats)
         err = float(max(abs(r["m0"] - reference[0]), abs(r["F"] - reference[1])))
         rows.append(dict(problem=problem, solver="scipy-solve_bvp", rtol=tol, error=err, time_s=t))
         progress(f"  {problem:12s} scipy-solve_bvp tol {tol:.0e}  error {err:.1e}  {t * 1e3:8.3f} ms")
@@ -103,7 +105,7 @@ def _transition_rows(repeats, progress):
     for solver in ("tsit5", "dopri5", "dopri8"):
         for tol in (1e-8, 1e-10, 1e-12):
             numerics = Numerics(solver, tol, tol, newton_tol=max(tol, 1e-12))
-            t, tr = _median_time(lambda: transitions(params, numerics=numerics), repeats)
+            t, tr = median_time(lambda: transitions(params, numerics=numerics), repeats)
             err = abs(float(tr.fold) - float(ref.fold))
             rows.append(dict(problem="transitions", solver=solver, rtol=tol, error=err, time_s=t))
             progress(f"  transitions  {solver:9s} rtol {tol:.0e}  fold error {err:.1e}  {t * 1e3:8.1f} ms")
