@@ -5,6 +5,7 @@ import pytest
 
 import antherjax as aj
 from antherjax.continuation import Branch
+from antherjax.figures import case_ii_equilibrium
 from test_equilibrium import _reintegrate_bc
 
 
@@ -40,7 +41,7 @@ def test_stability_stable_to_the_fold_then_unstable(lily_diagram):
 def test_branch_points_are_equilibria(lily, lily_transitions, lily_diagram):
     b = lily_diagram.branches["II"]
     for i in (5, len(b) // 2, len(b) - 5):
-        eq = aj.figures.case_ii_equilibrium(lily_diagram, i)
+        eq = case_ii_equilibrium(lily_diagram, i)
         assert _reintegrate_bc(eq) < 1e-8
     # Stable case II points agree with a direct equilibrium solve.
     i = int(np.argmin(np.abs(b.lambda_plus - 1.6)))

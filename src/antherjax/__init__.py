@@ -16,8 +16,22 @@ from .numerics import Numerics  # noqa: E402
 from .equilibrium import Equilibrium, Shape, equilibrium  # noqa: E402
 from .transitions import Transitions, transitions  # noqa: E402
 from .continuation import BifurcationDiagram, continuation  # noqa: E402
+from .errors import InputError  # noqa: E402
+from .outline import Outline, read_outline  # noqa: E402
+from .fit import FitResult, fit_outline, fit_outlines, fit_joint, synthetic_outline  # noqa: E402
+from .stiffness import StiffnessResult, stiffness_from_load  # noqa: E402
 
 __all__ = [
+    "FitResult",
+    "InputError",
+    "Outline",
+    "StiffnessResult",
+    "fit_joint",
+    "fit_outline",
+    "fit_outlines",
+    "read_outline",
+    "stiffness_from_load",
+    "synthetic_outline",
     "AntherError",
     "AntherParams",
     "BifurcationDiagram",

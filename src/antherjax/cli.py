@@ -133,6 +133,9 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_figures(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
     from .figures import write_all
 
     start = time.perf_counter()
@@ -142,9 +145,90 @@ def _cmd_figures(args) -> int:
 
 
 def _cmd_bench(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
     from .bench import main as bench_main
 
     return bench_main(quick=args.quick, as_json=args.json, plot_path=args.plot)
+
+
+def _cmd_fit(args) -> int:
+    import threading
+
+    from .fit import fit_outline
+    from .outline import read_outline
+
+    outline = read_outline(args.file, pixel_size_um=args.pixel_size)
+    params = _params_from(args)
+    start = time.perf_counter()
+
+    def progress(message):
+        if time.perf_counter() - start > 1.0:
+            print(f"antherjax: {message}", file=sys.stderr, flush=True)
+
+    timer = threading.Timer(
+        1.0, lambda: print("antherjax: fitting (the first run compiles, about a minute)...",
+                           file=sys.stderr, flush=True))
+    timer.daemon = True
+    timer.start()
+    try:
+        mirror = {"no": False, "yes": True, "auto": "auto"}[args.mirror]
+        res = fit_outline(
+            outline, args.L0, params, free=args.free, lambda_plus=args.lambda_plus,
+            cases=tuple(c.strip() for c in args.cases.split(",") if c.strip()),
+            mirror=mirror, progress=progress,
+        )
+    finally:
+        timer.cancel()
+    progress(f"done in {time.perf_counter() - start:.1f} s")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 6))
+        res.plot(ax=ax)
+        fig.savefig(args.plot, dpi=150, bbox_inches="tight")
+        plt.close(fig)
+    if args.json:
+        print(json.dumps(res.to_dict()))
+    else:
+        print(f"outline       {outline.source} ({outline.n} points, {outline.length_um:.0f} um)")
+        for name in res.names:
+            se = res.stderr[name]
+            se_txt = f"+/- {se:.3g}" if se is not None else "(not identifiable)"
+            label = "hydration lambda_plus" if name == "lambda_plus" else name
+            print(f"{label:22s}= {res.values[name]:.5g} {se_txt}")
+        print(f"case                  {res.case}  (stable: {res.stable})")
+        print(f"misfit (rms)          {res.rms_um:.3g} um")
+        print(f"converged             {res.converged}" + (f"  ({res.message})" if res.message else ""))
+        for note in res.identifiability.notes:
+            print(f"note: {note}")
+        if args.plot:
+            print(f"plot                  {args.plot}")
+    return 0 if res.converged else 3
+
+
+def _cmd_stiffness(args) -> int:
+    from .stiffness import stiffness_from_load
+
+    res = stiffness_from_load(
+        args.load, _params_from(args), lambda_plus=args.lambda_plus,
+        anther_length_m=args.anther_length, L0_m=args.L0, h_m=args.h,
+    )
+    if args.json:
+        print(json.dumps(res.to_dict()))
+    else:
+        print(f"D* = {res.D:.3g} Pa m^3  (load {res.load_N:g} N, F = {res.contact_force:.4g} "
+              f"at lambda_plus = {res.lambda_plus:g})")
+        imp = res.implied
+        print(f"implied k+* = {imp['k_plus_N_per_m']:.3g} N/m, k-* = {imp['k_minus_N_per_m']:.3g} N/m,"
+              f" alpha = {imp['alpha_implied']:.4g} (used {imp['alpha_used']:.4g}),"
+              f" h* consistent: {imp['h_consistent']}")
+        print(f"assumptions: {res.assumptions}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -172,6 +256,29 @@ def build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--json", action="store_true")
     p_bench.add_argument("--plot", default=None, help="write the work-precision PNG here")
     p_bench.set_defaults(func=_cmd_bench)
+
+    p_fit = sub.add_parser("fit", help="fit the model to a traced wall outline (CSV or ROI)")
+    p_fit.add_argument("file", help="outline: CSV with header x,y (micrometres) or ImageJ .roi/.zip")
+    p_fit.add_argument("--L0", type=_finite_float, required=True, help="wall length, micrometres")
+    p_fit.add_argument("--free", default="lambda_plus", help="parameters to fit, comma-separated")
+    p_fit.add_argument("--lambda-plus", type=_finite_float, default=None,
+                       help="start value (free) or fixed value of lambda_plus")
+    p_fit.add_argument("--cases", default="I,II,III", help="configurations to try")
+    p_fit.add_argument("--mirror", choices=("no", "yes", "auto"), default="no")
+    p_fit.add_argument("--pixel-size", type=_finite_float, default=None,
+                       help="micrometres per pixel (ROI files, or CSV in pixels)")
+    p_fit.add_argument("--plot", default=None, help="write data over the fitted wall (PNG)")
+    _add_param_flags(p_fit)
+    p_fit.set_defaults(func=_cmd_fit)
+
+    p_st = sub.add_parser("stiffness", help="bending stiffness D* from a weight-lifting load")
+    p_st.add_argument("--load", type=_finite_float, required=True, help="newtons")
+    p_st.add_argument("--anther-length", type=_finite_float, default=1e-2, help="metres")
+    p_st.add_argument("--lambda-plus", type=_finite_float, default=None)
+    p_st.add_argument("--L0", type=_finite_float, default=2e-3, help="wall length, metres")
+    p_st.add_argument("--h", type=_finite_float, default=0.05e-3, help="h*, metres")
+    _add_param_flags(p_st)
+    p_st.set_defaults(func=_cmd_stiffness)
 
     p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
     p_demo.add_argument("--out", default="out")

@@ -247,7 +247,8 @@ def continuation(
 
     - `params`: an [`antherjax.AntherParams`][].
     - `lambda_range`: (high, low) hydration; the dehydration path runs from high to low.
-    - `transitions`: precomputed [`antherjax.Transitions`][] of the same params (optional).
+    - `transitions`: precomputed [`antherjax.Transitions`][] of the same params (optional;
+      located with their default settings otherwise).
     - `max_step`: largest pseudo-arclength step in $(m_0, F[, s_c], \lambda_0^+)$.
     - `n_open`: points on the case III (closed-form) branch.
     - `numerics`: solver settings; `progress`: report progress on stderr.
@@ -258,7 +259,8 @@ def continuation(
     if not (lo > 0 and np.isfinite(hi)):
         raise ParameterError(f"lambda_range must be positive and finite, got {lambda_range}")
     start = time.perf_counter()
-    tr = locate_transitions(params, numerics=numerics) if transitions is None else transitions
+    # Transitions keep their own (faster at equal accuracy) default settings.
+    tr = locate_transitions(params) if transitions is None else transitions
     static = (params.formulation, numerics)
     p = jnp.asarray(params.to_vector(0.0))
     b = tr.branches

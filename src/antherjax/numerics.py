@@ -47,6 +47,11 @@ class Numerics(NamedTuple):
 
 DEFAULT = Numerics()
 
+#: Locating transitions runs many Newton solves with 3–4 tangents and, for the fold, second
+#: derivatives; there Dopri8's fewer steps win: at rtol 1e-10 it locates the fold to 2e-12 in
+#: about 47 ms against Dopri5's 3e-11 in 85 ms (`antherjax bench`, README).
+TRANSITIONS_DEFAULT = Numerics(solver="dopri8", rtol=1e-10, atol=1e-10)
+
 
 def _make_solver(name: str):
     try:

@@ -26,7 +26,7 @@ from . import shooting
 from .branches import REASONS, ClosedBranches, locate, release_residual
 from .errors import ConvergenceError
 from .implicit import implicit_root
-from .numerics import DEFAULT, Numerics
+from .numerics import TRANSITIONS_DEFAULT, Numerics
 from .params import AntherParams, _is_concrete
 
 
@@ -120,14 +120,15 @@ def _transitions(p, static) -> Transitions:
 
 
 def transitions(
-    params: AntherParams, *, numerics: Numerics = DEFAULT, throw: bool = True
+    params: AntherParams, *, numerics: Numerics = TRANSITIONS_DEFAULT, throw: bool = True
 ) -> Transitions:
     """Locate the opening, snap-through, fold and release hydrations of `params`.
 
     **Arguments:**
 
     - `params`: an [`antherjax.AntherParams`][].
-    - `numerics`: solver settings.
+    - `numerics`: solver settings (default Dopri8 at rtol = atol = 1e-10, the fastest at
+      equal accuracy for this task in `antherjax bench`).
     - `throw`: raise [`antherjax.ConvergenceError`][] if any transition could not be located.
 
     **Returns:** a [`antherjax.Transitions`][], differentiable in every field of `params`.
