@@ -75,3 +75,14 @@ def test_transition_gradients_match_finite_differences():
     np.testing.assert_allclose(g, jac[2], rtol=1e-9, atol=1e-12)
     # Φ is the dominant group (paper, Results): it moves every transition.
     assert np.all(np.abs(jac[:, 2]) > 1e-3)
+
+
+def test_plot_marks_every_transition(lily_transitions):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax = lily_transitions.plot()
+    xs = sorted(round(float(line.get_xdata()[0]), 4) for line in ax.get_lines())
+    expected = sorted(round(float(getattr(lily_transitions, k)), 4)
+                      for k in ("opening", "snap_through", "fold", "release"))
+    assert xs == expected

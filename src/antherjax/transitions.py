@@ -65,6 +65,25 @@ class Transitions(eqx.Module):
             "hysteresis": bool(self.hysteresis),
         }
 
+    def plot(self, ax=None):
+        """Mark the transitions on a λ0⁺ axis (vertical lines, labelled); returns the Axes."""
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(6, 1.8))
+        styles = {"opening": "tab:blue", "snap_through": "tab:red", "fold": "tab:red",
+                  "release": "tab:green"}
+        for name, colour in styles.items():
+            value = float(getattr(self, name))
+            if math.isfinite(value):
+                ax.axvline(value, color=colour, ls="--" if name == "fold" else "-", lw=1.2)
+                ax.annotate(f"{name.replace('_', '-')}\n{value:.4f}", (value, 0.5),
+                            xycoords=("data", "axes fraction"), fontsize=7, ha="center",
+                            bbox=dict(fc="w", ec="none", alpha=0.8))
+        ax.set_yticks([])
+        ax.set_xlabel("λ0⁺")
+        return ax
+
     def __repr__(self) -> str:
         try:
             return (
