@@ -2,7 +2,7 @@
 
 - single outline, 1 free parameter (λ0⁺) and 3 free parameters (λ0⁺, Φ, θ0), all three cases
   tried, warm (second call; compilation excluded and reported separately);
-- a batch of N outlines (default 100) fitted by `fit_outlines` (one vmapped
+- a batch of N outlines (default 100) fitted by `fit_outlines` (one batched (lax.map)
   Levenberg–Marquardt solve per case).
 
 Usage: python benchmarks/bench_fit.py [--batch N]

@@ -204,7 +204,18 @@ def _lm(z0, args, cfg):
 
 
 _lm_jit = jax.jit(_lm, static_argnums=2)
-_lm_batch = jax.jit(jax.vmap(_lm, in_axes=(0, (None, None, None, 0, 0, None), None)), static_argnums=2)
+@functools.partial(jax.jit, static_argnums=2)
+def _lm_batch(z0s, args, cfg):
+    """`_lm` over a batch of outlines. A sequential `lax.map`, not `vmap`: under `vmap` every
+    outline's adaptive shooting and Levenberg–Marquardt loop runs for as long as the slowest
+    one's (measured far slower on CPU; `benchmarks/bench_sweep.py`, `bench_fit.py`)."""
+    p_base, p_anchor, u_anchor, data, sw, L0 = args
+
+    def one(xs):
+        z0, d, w = xs
+        return _lm(z0, (p_base, p_anchor, u_anchor, d, w, L0), cfg)
+
+    return jax.lax.map(one, (z0s, data, sw))
 
 
 @functools.partial(jax.jit, static_argnums=3)
@@ -831,7 +842,7 @@ def fit_outlines(
     refine: int = 0,
     progress=None,
 ) -> list:
-    """Fit many outlines of the same wall model at once: one vectorised (`jax.vmap`)
+    """Fit many outlines of the same wall model at once: one batched (`jax.lax.map`)
     Levenberg–Marquardt solve per candidate case over the whole batch, then per outline the
     best admissible case. Arguments as [`antherjax.fit_outline`][] (the same `L0_um`,
     `params` and free names for every outline). Each case gets a budget of `max_steps`
