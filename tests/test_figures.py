@@ -6,7 +6,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from antherjax import figures  # noqa: E402
-from antherjax.cli import main  # noqa: E402
 
 
 def test_figure_2b_draws_every_branch_and_the_paths(lily_diagram, tmp_path):

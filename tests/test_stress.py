@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import antherjax as aj
-from antherjax.numerics import DEFAULT
 
 import importlib.util
 import pathlib

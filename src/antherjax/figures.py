@@ -11,7 +11,7 @@ import numpy as np
 from .continuation import BifurcationDiagram, continuation
 from .equilibrium import Equilibrium, equilibrium
 from .params import AntherParams
-from .plotting import CASE_COLOURS, plot_bifurcation, plot_configurations, plot_equilibrium
+from .plotting import plot_bifurcation, plot_configurations, plot_equilibrium
 
 #: A speculated normal range of hydration (Fig. 3 draws one without numbers). Chosen so that it
 #: contains the wild type's opening (λ0⁺ = 1.40) and not the Fig. 3 mutant's (1.23).

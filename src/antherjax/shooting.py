@@ -22,7 +22,8 @@ from . import rod
 from .numerics import integrate
 
 THREE_HALVES_PI = 1.5 * jnp.pi
-#: Scale of the fold condition: det ∂(x(1), m(1))/∂(m0, F) is O(0.1) near the fold.
+#: Weight of the fold condition det ∂(x(1), m(1))/∂(m0, F) = 0 against the two boundary
+#: residuals; it changes only the scaling of Newton's residual, not the root.
 _DET_SCALE = 10.0
 
 
