@@ -125,7 +125,7 @@ def _cmd_demo(args) -> int:
     fig, ax = plt.subplots(figsize=(6, 5.5))
     picks = eqs[:: max(1, len(eqs) // 14)]
     plot_configurations(picks, ax=ax, title="Wild type, dehydration λ0⁺ = 1.9 → 0.56")
-    path = os.path.join(args.out, "fig2a_configurations.png")
+    path = os.path.join(args.out, "demo_dehydration_configurations.png")
     fig.savefig(path, dpi=150, bbox_inches="tight")
     plt.close(fig)
     print(f"wrote {path}  ({time.perf_counter() - start:.1f} s)")
