@@ -81,18 +81,33 @@ def _free_min_x(p, lam_plus, formulation):
     return rod.arc_min_x(q[rod.X0], rod.clamp_angle(q), lam, dtheta, 1.0)
 
 
-def release_residual(u, p, static):
-    r"""Release: the free arc's leftmost point touches $x = 0$ inside the wall.
+def release_residual(u, q, static):
+    r"""Release: at λ0⁺ = u[0] the unloaded wall just fits in x ≥ 0 again (high hydration).
 
-    With radius $R = \lambda_f/\theta'_f$ the leftmost point is at $x_0 - R(1 + \sin\theta(0))$.
-    Outputs: the contact point $s_c = (3\pi/2 - \theta(0))/\theta'_f$.
+    `q` is the packed parameters followed by a flag selecting the kind of contact:
+
+    - `q[8] = 0`, interior tangency: with radius $R = \lambda_f/\theta'_f$ the arc's leftmost
+      point, at $x_0 - R(1 + \sin\theta(0))$, touches $x = 0$ at
+      $s_c = (3\pi/2 - \theta(0))/\theta'_f$ (the release proper, $s_c < 1$);
+    - `q[8] = 1`, tip: the tip is on $x = 0$ (wide locules, where that leftmost point would lie
+      beyond the tip); the output contact point is then $s_c = 1$.
+
+    Outputs: $s_c$.
     """
     formulation, _ = static
-    q = p.at[rod.LAMBDA_PLUS].set(u[0])
-    lam, dtheta = rod.free_state(q, formulation)
-    theta_base = rod.clamp_angle(q)
-    res = q[rod.X0] * dtheta - lam * (1.0 + jnp.sin(theta_base))
-    return res[None], ((1.5 * jnp.pi - theta_base) / dtheta)[None]
+    p = q[: rod.N_PARAMS].at[rod.LAMBDA_PLUS].set(u[0])
+    tip = q[rod.N_PARAMS] > 0.5
+    lam, dtheta = rod.free_state(p, formulation)
+    theta_base = rod.clamp_angle(p)
+    interior = p[rod.X0] * dtheta - lam * (1.0 + jnp.sin(theta_base))
+    tip_x = rod.free_arc_tip(p, formulation)[0]
+    contact = jnp.where(tip, 1.0, (1.5 * jnp.pi - theta_base) / dtheta)
+    return jnp.where(tip, tip_x, interior)[None], contact[None]
+
+
+def release_kind(p, tip):
+    """The `q` of [`antherjax.branches.release_residual`][]: `p` and the tip flag."""
+    return jnp.concatenate([p[: rod.N_PARAMS], jnp.where(tip, 1.0, 0.0)[None]])
 
 
 def _interp_bracket(lams, values, i):
@@ -142,8 +157,10 @@ def free_arc_events(p, static) -> dict:
     # x = 0 inside the wall (the release proper, s_c < 1), or — for wide locules — by the tip
     # curling back across x = 0 (the leftmost point would lie beyond the tip, s_c > 1).
     guess_rel = _interp_bracket(lams, min_x, jnp.maximum(i_release, 1))
-    u_int, sc_int, _, ok_int = implicit_root(release_residual, static, guess_rel[None], p)
-    u_tip, _, _, ok_tip = implicit_root(shooting.opening, static, guess_rel[None], p)
+    u_int, sc_int, _, ok_int = implicit_root(
+        release_residual, static, guess_rel[None], release_kind(p, False))
+    u_tip, _, _, ok_tip = implicit_root(
+        release_residual, static, guess_rel[None], release_kind(p, True))
     interior = (ok_int > 0) & (sc_int[0] <= 1.0)
     u_rel = jnp.where(interior, u_int, u_tip)
     sc_rel = jnp.where(interior, sc_int, 1.0)

@@ -14,15 +14,7 @@ import sys
 import time
 
 PRESETS = ("lily", "mutant", "arabidopsis")
-_PARAM_FLAGS = {
-    "alpha": "alpha",
-    "beta": "beta",
-    "phi": "phi",
-    "kappa0": "kappa0",
-    "lambda_minus": "lambda_minus",
-    "x0": "x0",
-    "theta0": "theta0",
-}
+_PARAM_FIELDS = ("alpha", "beta", "phi", "kappa0", "lambda_minus", "x0", "theta0")
 
 
 def _enable_cache() -> None:
@@ -58,7 +50,7 @@ def _params_from(args):
     from .params import AntherParams
 
     overrides = {
-        key: getattr(args, key) for key in _PARAM_FLAGS if getattr(args, key) is not None
+        key: getattr(args, key) for key in _PARAM_FIELDS if getattr(args, key) is not None
     }
     if args.formulation is not None:
         overrides["formulation"] = args.formulation

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from . import shooting
-from .branches import REASONS, ClosedBranches, locate, release_residual
+from .branches import REASONS, ClosedBranches, locate, release_kind, release_residual
 from .errors import ConvergenceError
 from .implicit import implicit_root
 from .numerics import TRANSITIONS_DEFAULT, Numerics
@@ -102,13 +102,10 @@ def transitions_of_vector(p, static) -> Transitions:
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
     u_tan, _, _, ok_tan = implicit_root(shooting.case_ii_at_tip_angle, static, b.case_ii[-1], q_tan)
     u_fold, _, _, ok_fold = implicit_root(shooting.case_ii_fold, static, b.fold, p)
-    u_rel, _, _, ok_rel = implicit_root(release_residual, static, b.release[None], p)
+    # Refine the release of the kind `locate` found (interior tangency, or the tip: s_c = 1).
+    q_rel = release_kind(p, b.release_contact >= 1.0)
+    u_rel, _, _, ok_rel = implicit_root(release_residual, static, b.release[None], q_rel)
     fold = jnp.where(b.has_fold, u_fold[2], u_tan[2])
-    # The refinement of a tip-type release (s_c = 1, wide locules) is the opening condition.
-    u_rel_tip, _, _, ok_rel_tip = implicit_root(shooting.opening, static, b.release[None], p)
-    tip_release = b.release_contact >= 1.0
-    u_rel = jnp.where(tip_release, u_rel_tip, u_rel)
-    ok_rel = jnp.where(tip_release, ok_rel_tip, ok_rel)
     release = jnp.where(jnp.isfinite(b.release), u_rel[0], jnp.inf)
     # Past the release the free arc is admissible again and the closed family has ended: a
     # snap-through or fold beyond it is not a physical transition.
