@@ -17,6 +17,7 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/antherjax demo --out out
 	$(BIN)/antherjax figures --out out
+	$(BIN)/antherjax animate --out out/dehydration_rehydration.gif
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests

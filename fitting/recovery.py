@@ -11,6 +11,7 @@ Usage: python fitting/recovery.py [--replicates N]; writes fitting/results/recov
 """
 
 import argparse
+import math
 import os
 import time
 
@@ -101,8 +102,12 @@ def report(cfg, rows, elapsed):
         "",
         f"Mean coverage over configurations: {cov:.2f} (nominal 0.95); mean RMSE/stderr "
         f"ratio: {ratio:.2f} (1 = error bars calibrated). With {cfg['replicates']} replicates "
-        "per row the coverage is a coarse estimate (each row's fraction has a binomial "
-        "uncertainty of ±0.2); rerun with `--replicates 20` for a tighter one.",
+        f"per row each row's coverage has a binomial uncertainty of "
+        f"±{math.sqrt(0.95 * 0.05 / cfg['replicates']):.2f} (at a true 0.95) and its "
+        f"RMSE a relative uncertainty of ±{1 / math.sqrt(2 * cfg['replicates']):.0%}. "
+        "Error bars use the observed information (the full Hessian of the misfit, by "
+        "differences of its exact gradient), not Gauss–Newton's JᵀJ, which came out up to "
+        "8× too wide on outlines crowded near the base.",
         "",
         f"Run time: {elapsed:.0f} s (including JAX compilation).",
     ]

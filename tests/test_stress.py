@@ -55,3 +55,14 @@ def test_never_closing_wall_is_open_everywhere():
         assert aj.equilibrium(p, lam).case == "III"
     with pytest.raises(aj.ConvergenceError, match="never reaches the symmetry line"):
         aj.transitions(p)
+
+
+@pytest.mark.parametrize("overrides", [dict(), dict(x0=0.1, phi=20.0)])
+def test_continuation_never_skips_a_case_ii_solution(overrides):
+    """Every admissible case II solution found by Newton from a grid of starts lies on the
+    diagram, and each λ0⁺ has as many branch crossings as solutions (long run: `make stress`)."""
+    check = stress.branch_check(overrides, n_lambda=4, starts=stress.scan_starts(9, 8))
+    assert check["status"] == "ok", check["failures"]
+    counts = {crossings for _, crossings, _ in check["rows"]}
+    assert counts == {0, 1, 2}  # outside, on the stable-only part, and in the hysteresis window
+    assert all(found == crossings for _, crossings, found in check["rows"])

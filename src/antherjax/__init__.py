@@ -20,8 +20,16 @@ from .errors import InputError  # noqa: E402
 from .outline import Outline, read_outline  # noqa: E402
 from .fit import FitResult, fit_outline, fit_outlines, fit_joint, synthetic_outline  # noqa: E402
 from .stiffness import StiffnessResult, stiffness_from_load  # noqa: E402
+from .cellscale import CellScale  # noqa: E402
+from .phenotype import Phenotype, Prediction, opening_margin, phase_diagram, predict  # noqa: E402
 
 __all__ = [
+    "CellScale",
+    "Phenotype",
+    "Prediction",
+    "opening_margin",
+    "phase_diagram",
+    "predict",
     "FitResult",
     "InputError",
     "Outline",

@@ -1,4 +1,5 @@
-"""Command line: `antherjax equilibrium | transitions | demo`.
+"""Command line: `antherjax equilibrium | transitions | figures | demo | bench | fit | stiffness |
+animate | phenotype` (`antherjax COMMAND --help`).
 
 Errors are one line on stderr and a non-zero exit (set ANTHERJAX_DEBUG=1 for a traceback).
 JAX's persistent compilation cache (`$ANTHERJAX_CACHE`, default `~/.cache/antherjax/jax`)
@@ -223,6 +224,66 @@ def _cmd_stiffness(args) -> int:
     return 0
 
 
+def _cmd_phenotype(args) -> int:
+    from .params import AntherParams
+    from .phenotype import Phenotype, predict
+
+    f, S = args.thickening, args.epidermal_stiffening
+    if f == 1.0 and S == 1.0:
+        phenotype = Phenotype.wild_type()
+    elif S == 1.0:
+        phenotype = Phenotype.reduced_thickening(f)
+    elif f == 1.0:
+        phenotype = Phenotype.epidermal_thickening(S)
+    else:
+        phenotype = Phenotype(f"f = {f:g}, S = {S:g}", thickening=f, epidermal_stiffening=S)
+    res = predict(phenotype, base=AntherParams.lily() if args.scaled else None,
+                  normal_range=tuple(args.normal_range), min_mouth=args.min_mouth)
+    data = res.to_dict()
+    data["route"] = "scaled lily preset" if args.scaled else "cell scale, CellScale.lily()"
+    if args.json:
+        print(json.dumps(data))
+        return 0
+
+    def line(key, value, note=""):
+        text = value if isinstance(value, str) else (
+            str(value) if isinstance(value, bool) or value is None else f"{value:.6g}")
+        print(f"{key:22s}{text}{'  ' + note if note else ''}")
+
+    line("phenotype", f"{data['phenotype']}  ({data['route']})")
+    for key in ("alpha", "beta", "phi", "x0", "theta0", "kappa0", "lambda_minus"):
+        line(key, data["groups"][key])
+    for key, value in (data.get("physical") or {}).items():
+        line(key, value)
+    for key, value in (data["transitions"] or {"opening": data["opening"]}).items():
+        line(key, value)
+    dry, wet = data["normal_range"]
+    line("normal range", f"[{dry:g}, {wet:g}]")
+    line("verdict", data["verdict"])
+    line("margin", data["margin"], "(lambda_open - lambda_dry)")
+    line("mouth", data["mouth"], f"(x(1)/x0 at lambda_dry; 'opens' needs >= {data['min_mouth']:g})")
+    return 0
+
+
+def _cmd_animate(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .animate import animate
+
+    info = animate(args.out, _params_from(args), path=args.path, frames=args.frames,
+                   fps=args.fps, lambda_range=tuple(args.range),
+                   progress=None if args.json else (lambda msg: print(msg, file=sys.stderr)))
+    if args.json:
+        print(json.dumps(info))
+    else:
+        for event in info["events"]:
+            print(f"{event['path']:12s} lambda_plus = {event['lambda_plus']:.4f}  "
+                  f"{event['caption']}")
+        print(f"wrote {info['out']} ({info['frames']} frames, {info['seconds']:.1f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="antherjax", description="Differentiable biomechanics of anther opening."
@@ -239,7 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_param_flags(p_tr)
     p_tr.set_defaults(func=_cmd_transitions)
 
-    p_fig = sub.add_parser("figures", help="write the paper's figures (2a, 2b, 3, S4, S5) as PNG")
+    p_fig = sub.add_parser("figures", help="write the figures (2a, 2b, 3, S4, S5, phase diagram) as PNG")
     p_fig.add_argument("--out", default="out")
     p_fig.set_defaults(func=_cmd_figures)
 
@@ -271,6 +332,30 @@ def build_parser() -> argparse.ArgumentParser:
     p_st.add_argument("--h", type=_finite_float, default=0.05e-3, help="h*, metres")
     _add_param_flags(p_st)
     p_st.set_defaults(func=_cmd_stiffness)
+
+    p_ph = sub.add_parser("phenotype", help="does a thickening / epidermal-stiffening mutant open?")
+    p_ph.add_argument("--thickening", type=_finite_float, default=1.0,
+                      help="endothecial thickening fraction f (1 = wild type)")
+    p_ph.add_argument("--epidermal-stiffening", type=_finite_float, default=1.0,
+                      help="epidermal stiffness factor S (1 = wild type)")
+    p_ph.add_argument("--scaled", action="store_true",
+                      help="scale the lily preset (beta, phi x S/f) instead of the cell-scale model")
+    p_ph.add_argument("--normal-range", type=_finite_float, nargs=2, default=(1.3, 1.9),
+                      metavar=("DRY", "WET"), help="normal range of lambda_plus")
+    p_ph.add_argument("--min-mouth", type=_finite_float, default=0.25,
+                      help="least x(1)/x0 at the dry end for 'opens'")
+    p_ph.add_argument("--json", action="store_true", help="print one JSON object")
+    p_ph.set_defaults(func=_cmd_phenotype)
+
+    p_an = sub.add_parser("animate", help="film of the dehydration/rehydration path (GIF or MP4)")
+    p_an.add_argument("--out", required=True, help="file to write (.gif, or .mp4 with ffmpeg)")
+    p_an.add_argument("--path", choices=("dehydration", "rehydration", "both"), default="both")
+    p_an.add_argument("--frames", type=int, default=40, help="frames per path")
+    p_an.add_argument("--fps", type=_finite_float, default=12.0)
+    p_an.add_argument("--range", type=_finite_float, nargs=2, default=(0.56, 1.9),
+                      metavar=("DRY", "WET"), help="lambda_plus range of the sweep")
+    _add_param_flags(p_an)
+    p_an.set_defaults(func=_cmd_animate)
 
     p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
     p_demo.add_argument("--out", default="out")

@@ -163,4 +163,7 @@ def write_all(out_dir: str, *, progress=print) -> list[str]:
     if supplementary is not None:
         save("figS4_stresses.png", lambda p: supplementary.figure_s4(out=p))
         save("figS5_opening_vs_length.png", lambda p: supplementary.figure_s5(out=p))
+    from .phenotype import plot_phase_diagram  # lazy: phenotype imports NORMAL_RANGE from here
+
+    save("phase_diagram.png", lambda p: plot_phase_diagram(out=p))
     return paths

@@ -15,7 +15,7 @@ problem (`shooting.case_i`: unknowns m0, F, s_c; `shooting.case_ii`: m0, F; case
 closed-form free arc) is solved inside the residual by Newton with implicit differentiation
 (`implicit.implicit_root`), so the Levenberg–Marquardt Jacobian (optimistix, forward mode)
 differentiates *through* the equilibrium. Newton starts from an anchor — a converged
-equilibrium of the start parameters, found with the transitions of the start parameters — and
+equilibrium of the start parameters (the best library member, below) — and
 predicts the current unknowns to first order (its sensitivity ∂u/∂p), so the fit stays on the branch it started
 on even when Φ, β, ... move the case boundaries (the transitions are computed once per fit, at
 the start parameters; they only supply guesses and start values). After the fit, a solution is
@@ -29,6 +29,16 @@ counted). Identifiability: the singular values of the column-normalised $J$; a d
 relative singular value below `ident_tol` marks the parameters it involves as not identifiable
 (their `stderr` is `None`, and the report names the combination), and strongly correlated pairs
 are listed.
+
+**Screening and starts.** A wrong case costs far more than the right one: its Newton solves
+fail as Levenberg–Marquardt pushes λ0⁺ out of the case's region, and it runs to its step
+budget. So the cases are first compared on a *shape library* — 20 equilibria per case across
+its λ0⁺ region at the start parameters, computed once per call and shared by a batch — each
+placed on the outline by a weighted Kabsch/ICP fit (closed-form 2-D rotation; `_scan`, jitted,
+`vmap`ped over the library: no adaptive solves, so `vmap` costs nothing extra). Cases whose best
+library misfit exceeds `screen` (default 2) times the best case's are not fitted; each fitted
+case starts from its best library member (λ0⁺, placement, and the member's converged unknowns as
+the Newton anchor).
 """
 
 from __future__ import annotations
@@ -181,6 +191,36 @@ def _residuals(z, args, cfg):
     return _residuals_aux(z, args, cfg)[0]
 
 
+class _StatisticalLM(optx.LevenbergMarquardt):
+    r"""Levenberg–Marquardt that also stops once the fit is converged *statistically*.
+
+    optimistix's Cauchy test asks every residual to stop changing to `rtol`; on the polyline
+    misfit (whose nearest segments switch as the wall moves) that takes tens of steps, each
+    moving the parameters by a tiny fraction of their error bars. This solver also stops after
+    an accepted step that lowered the residual sum of squares $S$ by less than $f^2 s^2$,
+    $s^2 = S/(n - p)$ the residual variance: near the minimum a Gauss–Newton step $\delta$
+    lowers $S$ by $\|J\delta\|^2 = s^2\,\delta^\top C^{-1}\delta$ ($C$ the parameter
+    covariance), so the step just taken was shorter than $f$ standard errors in the
+    Mahalanobis norm. The remaining step is checked again afterwards (`_gn_step_negligible`).
+    """
+
+    dof: jax.Array
+    frac: float
+
+    def __init__(self, rtol, atol, dof, frac=0.05):
+        super().__init__(rtol=rtol, atol=atol)
+        self.dof = dof
+        self.frac = frac
+
+    def step(self, fn, y, args, options, state, tags):
+        prev = jnp.sum(state.f_info.residual**2)
+        y_new, new_state, aux = super().step(fn, y, args, options, state, tags)
+        now = jnp.sum(new_state.f_info.residual**2)
+        accepted = (new_state.num_accepted_steps > state.num_accepted_steps) & ~state.first_step
+        small = accepted & (prev - now < self.frac**2 * now / self.dof)
+        return y_new, eqx.tree_at(lambda s: s.terminate, new_state, new_state.terminate | small), aux
+
+
 def _lm(z0, args, cfg):
     """Levenberg–Marquardt (optimistix) from z0; then the residual Jacobian at the solution.
 
@@ -192,7 +232,8 @@ def _lm(z0, args, cfg):
     if cfg.case == 3:
         u_anchor = jnp.zeros(3)
     full = (p_base, p_anchor, u_anchor, sens, data, sw, L0)
-    solver = optx.LevenbergMarquardt(rtol=cfg.tol, atol=cfg.tol)
+    dof = jnp.maximum(jnp.sum(sw > 0) - z0.shape[0], 1).astype(z0.dtype)
+    solver = _StatisticalLM(rtol=cfg.tol, atol=cfg.tol, dof=dof)
     sol = optx.least_squares(
         lambda z, a: _residuals(z, a, cfg), solver, z0, full,
         max_steps=cfg.max_steps, throw=False,
@@ -204,20 +245,34 @@ def _lm(z0, args, cfg):
 
 
 _lm_jit = jax.jit(_lm, static_argnums=2)
+
+
 @functools.partial(jax.jit, static_argnums=2)
-def _lm_batch(z0s, args, cfg):
-    """`_lm` over a batch of outlines. A sequential `lax.map`, not `vmap`: under `vmap` every
-    outline's adaptive shooting and Levenberg–Marquardt loop runs for as long as the slowest
-    one's (measured far slower on CPU; `benchmarks/bench_sweep.py`, `bench_fit.py`)."""
+def _information(z, args, cfg, rel_step=1e-5):
+    r"""Observed information $\tfrac12\nabla^2 S = J^\top J + \sum_i r_i \nabla^2 r_i$ at z, by
+    central differences of the exact gradient $J^\top r$ (2 p residual Jacobians).
+
+    Gauss–Newton keeps only $J^\top J$. That is not enough here: where the placement can
+    slide the traced points along the curved wall to mimic a change of λ0⁺ (outlines crowded
+    near the base, for instance) the two nearly cancel in $J^\top J$, and the residuals'
+    curvature — a point sliding a distance t along a wall of curvature κ moves κt²/2 off it —
+    is what fixes the combination; error bars from $J^\top J$ alone came out up to 8× too wide
+    on such outlines (`fitting/results/recovery.md`).
+    """
     p_base, p_anchor, u_anchor, data, sw, L0 = args
+    sens = _sensitivity(p_anchor, u_anchor, cfg)
+    if cfg.case == 3:
+        u_anchor = jnp.zeros(3)
+    full = (p_base, p_anchor, u_anchor, sens, data, sw, L0)
+    h = rel_step * (1.0 + jnp.abs(z))
 
-    def one(xs):
-        z0, d, w = xs
-        return _lm(z0, (p_base, p_anchor, u_anchor, d, w, L0), cfg)
+    def grad(zz):
+        jac, r = jax.jacfwd(lambda q: _residuals(q, full, cfg))(zz), _residuals(zz, full, cfg)
+        return jac.T @ r
 
-    return jax.lax.map(one, (z0s, data, sw))
-
-
+    eye = jnp.eye(z.shape[0]) * h[:, None]
+    cols = jax.vmap(lambda e: (grad(z + e) - grad(z - e)))(eye) / (2.0 * h[:, None])
+    return 0.5 * (cols + cols.T)
 @functools.partial(jax.jit, static_argnums=3)
 def _curve_jit(p, p_anchor, u_anchor, cfg):
     sens = jnp.zeros((u_anchor.shape[0], p.shape[0]))
@@ -335,6 +390,16 @@ class FitResult(eqx.Module):
             lines.append(f"  {n:13s} = {self.values[n]:.6g} {se_txt}")
         for note in self.identifiability.notes:
             lines.append(f"  note: {note}")
+        tried = []
+        for c in self.candidates:
+            if c.get("screened"):
+                tried.append(f"{c['case']} screened out ({c['scan_rms']:.3g} um on the library)")
+            elif c.get("rms") is None:
+                tried.append(f"{c['case']} not started")
+            else:
+                tried.append(f"{c['case']} {c['rms']:.3g} um"
+                             + ("" if c["admissible"] else " (inadmissible)"))
+        lines.append("  cases: " + "; ".join(tried))
         return "\n".join(lines)
 
 
@@ -355,47 +420,57 @@ def _pad(n, block=32):
     return max(block, int(math.ceil(n / block)) * block)
 
 
-def _kabsch(src, dst):
-    """Rotation angle and translation with R src + t ≈ dst (no reflection)."""
-    cs, cd = src.mean(0), dst.mean(0)
-    h = (src - cs).T @ (dst - cd)
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    rmat = vt.T @ np.diag([1.0, d]) @ u.T
-    return math.atan2(rmat[1, 0], rmat[0, 0]), cd - rmat @ cs
+def _kabsch(w, src, dst):
+    """Weighted 2-D Kabsch: rotation angle and translation with R src + t ≈ dst (closed form:
+    the angle is atan2 of the weighted cross and dot sums of the centred pairs)."""
+    cs, cd = w @ src, w @ dst
+    a, b = src - cs, dst - cd
+    dot = jnp.sum(w * (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]))
+    cross = jnp.sum(w * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]))
+    rot = jnp.arctan2(cross, dot)
+    c, s = jnp.cos(rot), jnp.sin(rot)
+    return rot, cd - jnp.stack([c * cs[0] - s * cs[1], s * cs[0] + c * cs[1]])
 
 
-def _np_distance(q, cx, cy):
-    return np.asarray(_signed_distance(jnp.asarray(q), jnp.asarray(cx), jnp.asarray(cy)))
-
-
-def _initial_placement(data, cx, cy):
-    """Rigid placement of the (centred, L0-scaled) data onto the model curve.
+@jax.jit
+def _scan(data, w, curves):
+    """Best rigid placement of one outline on each of a set of model curves, and its misfit.
 
     Correspondence by arc length under three hypotheses — the outline covers the whole wall,
-    starts at the base, ends at the tip — refined by a few ICP iterations; the best is kept.
+    starts at the base, ends at the tip — refined by four ICP iterations (nearest model
+    vertex); the best hypothesis is kept. `data` (n, 2) centred, in L0 units; `w` (n,) weights
+    (0 on padding); `curves` (k, m, 2). **Returns:** weighted mean-square signed distance (k,),
+    rotation (k,), translation (k, 2).
     """
-    seg_d = np.hypot(*np.diff(data, axis=0).T)
-    sd = np.concatenate([[0.0], np.cumsum(seg_d)])
-    seg_m = np.hypot(np.diff(cx), np.diff(cy))
-    sm = np.concatenate([[0.0], np.cumsum(seg_m)])
-    hyps = [sd / sd[-1] * sm[-1], np.clip(sd, 0, sm[-1]), np.clip(sm[-1] - (sd[-1] - sd), 0, sm[-1])]
-    best = None
-    for target in hyps:
-        m = np.stack([np.interp(target, sm, cx), np.interp(target, sm, cy)], -1)
-        rot, t = _kabsch(data, m)
-        for _ in range(4):  # ICP: re-pair each point with its nearest model point
-            c, s = math.cos(rot), math.sin(rot)
-            q = data @ np.array([[c, s], [-s, c]]) + t
-            dd = (q[:, None, 0] - cx[None]) ** 2 + (q[:, None, 1] - cy[None]) ** 2
-            idx = np.argmin(dd, axis=1)
-            rot, t = _kabsch(data, np.stack([cx[idx], cy[idx]], -1))
-        c, s = math.cos(rot), math.sin(rot)
-        q = data @ np.array([[c, s], [-s, c]]) + t
-        cost = float(np.mean(_np_distance(q, cx, cy) ** 2))
-        if best is None or cost < best[0]:
-            best = (cost, rot, t)
-    return best[1], best[2]
+    w = w / jnp.sum(w)
+    sd = jnp.concatenate([jnp.zeros(1), jnp.cumsum(jnp.hypot(*jnp.diff(data, axis=0).T))])
+    total = sd[-1]
+
+    def one_curve(curve):
+        sm = jnp.concatenate([jnp.zeros(1),
+                              jnp.cumsum(jnp.hypot(*jnp.diff(curve, axis=0).T))])
+        length = sm[-1]
+        hyps = jnp.stack([sd / total * length, jnp.clip(sd, 0.0, length),
+                          jnp.clip(length - (total - sd), 0.0, length)])
+
+        def one_hyp(target):
+            m = jnp.stack([jnp.interp(target, sm, curve[:, 0]),
+                           jnp.interp(target, sm, curve[:, 1])], -1)
+
+            def icp(placement, _):
+                q = _to_model_frame(data, *placement)
+                d2 = jnp.sum((q[:, None, :] - curve[None]) ** 2, -1)
+                return _kabsch(w, data, curve[jnp.argmin(d2, axis=1)]), None
+
+            (rot, t), _ = jax.lax.scan(icp, _kabsch(w, data, m), None, length=4)
+            d = _signed_distance(_to_model_frame(data, rot, t), curve[:, 0], curve[:, 1])
+            return jnp.sum(w * d**2), rot, t
+
+        cost, rot, t = jax.vmap(one_hyp)(hyps)
+        j = jnp.argmin(cost)
+        return cost[j], rot[j], t[j]
+
+    return jax.vmap(one_curve)(curves)
 
 
 def _curvature_start(data, mirror):
@@ -459,40 +534,66 @@ def _prepare(outline, L0_um, mirror, weights, n_pad):
     return _Problem(data, centre, sw, len(xy))
 
 
-def _case_starts(case, tr, params, lam_given, free_lambda, data, mirror):
-    """Start values of λ0⁺ for a forced case (one, from the start parameters' transitions)."""
-    if not free_lambda:
-        return [lam_given]
-    if case == 3:
-        kappa = _curvature_start(data, mirror=False)
-        lam = _lambda_for_curvature(params, kappa)
-        if tr is not None:
-            lam = min(lam, float(tr.opening) - 1e-2)
-        return [max(lam, 0.05)]
-    if tr is None:
-        return []
-    opening, snap, fold = float(tr.opening), float(tr.snap_through), float(tr.fold)
-    release = float(tr.release)
-    if case == 2:
-        return [opening + 0.5 * (fold - opening)]
-    top = release if math.isfinite(release) else snap + 0.5
-    return [snap + 0.3 * (top - snap)]
+#: Equilibria per case in the shape library that screens the cases and starts each fit.
+N_LIBRARY = 20
+_SCAN_POINTS = 41
 
 
-def _anchor(case, params, lam, tr):
-    """A converged equilibrium of the start parameters in the forced case: (p, u)."""
-    p = params.to_vector(lam)
+class _Library(NamedTuple):
+    """Equilibria of one forced case at the start parameters, and their walls."""
+
+    lams: np.ndarray  # (k,)
+    p: np.ndarray  # (k, 8) packed parameters
+    u: np.ndarray  # (k, n_unknowns) converged shooting unknowns (zeros for case III)
+    curves: np.ndarray  # (k, n_model, 2) the walls, model frame
+
+
+def _library_lambdas(case, tr, lam_given):
+    """λ0⁺ of the library: the given value, or N_LIBRARY interior points of the case's region
+    at the start parameters (case II on the stable branch, opening → fold; case I on the
+    dehydration path, snap-through → release; case III below the opening)."""
+    if lam_given is not None:
+        return np.array([float(lam_given)])
     if case == 3:
-        return p, np.zeros(3)
-    if tr is None:
+        hi = float(tr.opening) if tr is not None else 2.5
+        lo = max(0.05, min(0.4, hi - 0.5))
+    elif tr is None:
+        return np.zeros(0)
+    else:
+        opening, snap, fold = float(tr.opening), float(tr.snap_through), float(tr.fold)
+        release = float(tr.release)
+        top = release if math.isfinite(release) else math.inf
+        if case == 2:
+            lo, hi = opening, fold if math.isfinite(fold) else min(top, opening + 0.5)
+        elif math.isfinite(snap):
+            lo, hi = snap, min(top, snap + 0.5)
+        else:
+            return np.zeros(0)
+    return lo + (hi - lo) * (np.arange(N_LIBRARY) + 0.5) / N_LIBRARY
+
+
+def _library(case, setup, lam_given, cfg) -> _Library | None:
+    """The converged equilibria of `case` at the library's λ0⁺ (`None` if there are none)."""
+    rows = []
+    for lam in _library_lambdas(case, setup.tr, lam_given):
+        p = setup.params.to_vector(float(lam))
+        if case == 3:
+            u = np.zeros(3)
+        else:
+            path = "rehydration" if case == 2 else "dehydration"
+            eq = equilibrium(setup.params, float(lam), path=path, transitions=setup.tr,
+                             throw=False)
+            if not eq.converged or int(eq.case_code) != case:
+                continue
+            u = np.array([float(eq.moment_base), float(eq.contact_force), float(eq.contact_s)])
+            u = u[:2] if case == 2 else u
+        cx, cy, _, ok = _curve_jit(jnp.asarray(p), jnp.asarray(p), jnp.asarray(u), cfg)
+        if bool(ok):
+            rows.append((float(lam), np.asarray(p), u, np.stack([cx, cy], -1)))
+    if not rows:
         return None
-    path = "rehydration" if case == 2 else "dehydration"
-    eq = equilibrium(params, lam, path=path, transitions=tr, throw=False)
-    if not eq.converged or int(eq.case_code) != case:
-        return None
-    if case == 2:
-        return p, np.array([float(eq.moment_base), float(eq.contact_force)])
-    return p, np.array([float(eq.moment_base), float(eq.contact_force), float(eq.contact_s)])
+    lams, ps, us, curves = zip(*rows)
+    return _Library(np.array(lams), np.stack(ps), np.stack(us), np.stack(curves))
 
 
 def _admissible(case, state, tol=_ADMISSIBLE_TOL):
@@ -511,10 +612,13 @@ def _admissible(case, state, tol=_ADMISSIBLE_TOL):
 
 
 def _identifiability(jac, free, z_model_vals, log, sw, r, n, tol, corr_tol=0.95,
-                     nuisance=_PLACEMENT):
-    """Covariance (natural units) and identifiability report from the residual Jacobian.
+                     nuisance=_PLACEMENT, information=None):
+    r"""Covariance (natural units) and identifiability report from the residual Jacobian.
 
     Columns of `jac`: the free model parameters (`free`), then the `nuisance` placement ones.
+    The covariance is the sandwich $\sigma^2 H^{-1} J^\top W J H^{-1}$ with $H$ the observed
+    `information` ($\tfrac12\nabla^2 S$; Gauss–Newton's $J^\top J$ when not given or not
+    positive definite).
     """
     k = len(free)
     names = tuple(free) + tuple(nuisance)
@@ -532,6 +636,10 @@ def _identifiability(jac, free, z_model_vals, log, sw, r, n, tol, corr_tol=0.95,
         combos.append(involved)
         bad.update(involved)
     a = js.T @ js
+    if information is not None:
+        h = np.asarray(information) / np.outer(norms, norms)
+        if np.all(np.isfinite(h)) and np.all(np.linalg.eigvalsh(h) > tol**2 * np.trace(a)):
+            a = h
     b = js.T @ (js * (sw[:, None] ** 2))
     a_pinv = np.linalg.pinv(a, rcond=tol**2, hermitian=True)
     w = sw**2
@@ -577,6 +685,19 @@ def _identifiability(jac, free, z_model_vals, log, sw, r, n, tol, corr_tol=0.95,
     return cov, se, report
 
 
+#: Below this fraction of the wall covered by the outline, a fit counts as partial.
+_PARTIAL = 0.9
+
+
+def _wall_coverage(prob, rot, t, cx, cy):
+    """Fraction of the model wall's length between the outline's first and last projections."""
+    c, s = math.cos(float(rot)), math.sin(float(rot))
+    d = prob.data[: prob.n]
+    q = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], -1) + np.asarray(t)
+    idx = np.argmin((q[:, None, 0] - cx[None]) ** 2 + (q[:, None, 1] - cy[None]) ** 2, axis=1)
+    return float(idx.max() - idx.min()) / (len(cx) - 1)
+
+
 def _frame_points(points_model, rot, t, centre, L0_um, mirror):
     """Model-frame points (n, 2) → the outline's own frame (µm)."""
     m = np.asarray(points_model) - t
@@ -618,12 +739,6 @@ def _setup(L0_um, params, free, cases, lambda_plus, numerics) -> _Setup:
                   tuple(codes), params, tr, float(L0_um))
 
 
-def _z0(data_real, cx, cy, p_start, setup):
-    rot0, t0 = _initial_placement(data_real, np.asarray(cx), np.asarray(cy))
-    vals0 = [float(p_start[i]) for i in setup.free_idx]
-    return np.array([math.log(v) if lg else v for v, lg in zip(vals0, setup.log)] + [rot0, *t0])
-
-
 def _candidate(case, prob, out):
     """Summarise one LM run (host side): (candidate dict, best-tuple)."""
     z, r, jac, cx, cy, state, success, steps = (np.asarray(o) for o in out)
@@ -655,12 +770,19 @@ def _gn_step_negligible(jac, r, n, frac=0.05):
 
 
 def _finish(outline, prob, best, candidates, setup, mirror, ident_tol, check_stability,
-            numerics, p_base) -> FitResult:
+            numerics, p_base, information=None) -> FitResult:
     _, case, z, r, jac, cx, cy, state, ok, why = best
     free, free_idx, log = setup.free, setup.free_idx, setup.log
     k = len(free)
     vals = [math.exp(z[i]) if log[i] else float(z[i]) for i in range(k)]
-    cov, se, report = _identifiability(jac, free, vals, log, prob.sw, r, prob.n, ident_tol)
+    cov, se, report = _identifiability(jac, free, vals, log, prob.sw, r, prob.n, ident_tol,
+                                       information=information)
+    covered = _wall_coverage(prob, z[k], z[k + 1 : k + 3], cx, cy)
+    if covered < _PARTIAL and case != 3:
+        report = eqx.tree_at(lambda rep: rep.notes, report, report.notes + (
+            f"the outline covers {covered:.0%} of the wall: error bars of closed (case "
+            f"{CASE_NAMES[case]}) walls traced in part are linearised and too narrow "
+            "(recovery study: 75-85 % coverage of nominal 95 % intervals)",))
     values = dict(zip(free, vals))
     stderr = {n: (None if n in report.not_identifiable else float(se[i]))
               for i, n in enumerate(free)}
@@ -717,47 +839,102 @@ def _finish(outline, prob, best, candidates, setup, mirror, ident_tol, check_sta
 _COMPETITIVE = 3.0
 
 
-class _CaseRun:
-    """Levenberg–Marquardt runs of one forced case over a batch of outlines (host side)."""
+def _starts(prob, setup, libs, cfgs, lam_given):
+    """Per case: the library member the outline fits best (after a rigid placement) —
+    (mean-square misfit, p, u, rotation, translation)."""
+    data, w = jnp.asarray(prob.data), jnp.asarray(prob.sw**2)
+    # The screen compares misfits of 10 µm and more: 41 of the wall's points are plenty.
+    sub = np.unique(np.linspace(0, cfgs[3].n_model - 1, _SCAN_POINTS).round().astype(int))
+    starts = {}
+    for case, lib in libs.items():
+        if lib is None:
+            continue
+        cost, rot, t = (np.asarray(a) for a in _scan(data, w, jnp.asarray(lib.curves[:, sub])))
+        j = int(np.argmin(cost))
+        starts[case] = (float(cost[j]), lib.p[j], lib.u[j], float(rot[j]), t[j])
+    if 3 in starts and "lambda_plus" in setup.free and lam_given is None:
+        # Also the free arc with the outline's own curvature (covers walls opened wider than
+        # the library reaches).
+        lam = _lambda_for_curvature(setup.params, _curvature_start(prob.data[: prob.n], False))
+        if setup.tr is not None:
+            lam = min(lam, float(setup.tr.opening) - 1e-2)
+        p = setup.params.to_vector(max(lam, 0.05))
+        cx, cy, _, _ = _curve_jit(jnp.asarray(p), jnp.asarray(p), jnp.zeros(3), cfgs[3])
+        cost, rot, t = (np.asarray(a)[0] for a in _scan(
+            data, w, jnp.stack([cx, cy], -1)[None, sub]))
+        if float(cost) < starts[3][0]:
+            starts[3] = (float(cost), np.asarray(p), np.zeros(3), float(rot), t)
+    return starts
 
-    def __init__(self, case, cfg, p_anchor, u_anchor, probs, L0_um):
-        self.case, self.cfg, self.p_anchor, self.probs = case, cfg, p_anchor, probs
-        self.single = len(probs) == 1
-        common = (jnp.asarray(p_anchor), jnp.asarray(p_anchor), jnp.asarray(u_anchor))
-        if self.single:
-            self.args = common + (jnp.asarray(probs[0].data), jnp.asarray(probs[0].sw), L0_um)
-        else:
-            self.args = common + (jnp.asarray(np.stack([p.data for p in probs])),
-                                  jnp.asarray(np.stack([p.sw for p in probs])), L0_um)
-        n = len(probs)
-        self.outs = [None] * n
-        self.z = None
-        self.rms = np.full(n, np.inf)
-        self.success = np.zeros(n, bool)
-        self.steps = np.zeros(n, int)
 
-    def step(self, z0s, mask=None):
-        n = len(self.probs)
-        mask = np.ones(n, bool) if mask is None else mask
-        if self.single:
-            out = _lm_jit(jnp.asarray(z0s[0]), self.args, self.cfg)
-            outs = [tuple(np.asarray(o) for o in out)]
-        else:
-            batch = [np.asarray(b) for b in _lm_batch(jnp.asarray(z0s), self.args, self.cfg)]
-            outs = [tuple(b[i] for b in batch) for i in range(n)]
-        z = np.array(z0s, dtype=float) if self.z is None else self.z.copy()
-        for i in range(n):
-            if not mask[i]:
-                continue
-            self.outs[i] = outs[i]
-            z[i] = outs[i][0]
-            r = outs[i][1][: self.probs[i].n] / self.probs[i].sw[: self.probs[i].n]
-            rms = float(np.sqrt(np.mean(r**2)))
-            self.rms[i] = rms if math.isfinite(rms) else np.inf
-            self.success[i] = bool(outs[i][6]) or _gn_step_negligible(
-                outs[i][2], outs[i][1], self.probs[i].n)
-            self.steps[i] += int(outs[i][7])
-        self.z = z
+def _fit_one(outline, prob, setup, libs, cfgs, *, lam_given, screen, refine, mirror,
+             ident_tol, check_stability, numerics, say):
+    """Screen the cases on the shape library, fit the competitive ones, keep the best."""
+    starts = _starts(prob, setup, libs, cfgs, lam_given)
+    L0 = setup.L0_um
+    scan_rms = {c: math.sqrt(max(s[0], 0.0)) * L0 for c, s in starts.items()}
+    best_scan = min(scan_rms.values(), default=math.inf)
+    entries, runs = {}, {}
+    for case in setup.case_codes:
+        name = CASE_NAMES[case]
+        if case not in starts:
+            entries[case] = {"case": name, "rms": None, "admissible": False,
+                             "converged": False, "note": "no start equilibrium"}
+            continue
+        if screen is not None and scan_rms[case] > screen * best_scan:
+            entries[case] = {"case": name, "rms": None, "admissible": False, "converged": False,
+                             "scan_rms": scan_rms[case], "screened": True,
+                             "note": f"screened out: library misfit {scan_rms[case]:.3g} um "
+                                     f"> {screen:g} x the best case's {best_scan:.3g} um"}
+            continue
+        _, p_s, u_s, rot, t = starts[case]
+        vals = [float(p_s[i]) for i in setup.free_idx]
+        z0 = np.array([math.log(v) if lg else v for v, lg in zip(vals, setup.log)]
+                      + [rot, *np.asarray(t)])
+        args = (jnp.asarray(p_s), jnp.asarray(p_s), jnp.asarray(u_s), jnp.asarray(prob.data),
+                jnp.asarray(prob.sw), L0)
+        t_start = time.perf_counter()
+        out = tuple(np.asarray(o) for o in _lm_jit(jnp.asarray(z0), args, cfgs[case]))
+        runs[case] = [out, int(out[7]), args, p_s]
+        say(f"case {name}: fitted in {time.perf_counter() - t_start:.2f} s "
+            f"(rms {_rms(out, prob):.3g} um)")
+    # Refine: continue unconverged candidates whose misfit is within a factor `_COMPETITIVE`
+    # of the best, for up to `refine` more budgets.
+    for _ in range(refine):
+        best_rms = min((_rms(r[0], prob) for r in runs.values()), default=math.inf)
+        todo = [c for c, r in runs.items()
+                if not _converged(r[0], prob) and _rms(r[0], prob) <= _COMPETITIVE * best_rms]
+        if not todo:
+            break
+        for case in todo:
+            out, steps, args, p_s = runs[case]
+            new = tuple(np.asarray(o) for o in _lm_jit(jnp.asarray(out[0]), args, cfgs[case]))
+            runs[case] = [new, steps + int(new[7]), args, p_s]
+    best, p_base, best_args = None, None, None
+    for case, (out, steps, args, p_s) in runs.items():
+        cand, tup = _candidate(case, prob, out)
+        cand["steps"] = steps
+        cand["scan_rms"] = scan_rms[case]
+        entries[case] = cand
+        if best is None or tup[0] < best[0]:
+            best, p_base, best_args = tup, p_s, args
+    if best is None:
+        raise ConvergenceError("no case could be started for this outline "
+                               "(no start equilibrium at the start parameters)")
+    cands = [entries[c] for c in setup.case_codes]
+    info = np.asarray(_information(jnp.asarray(best[2]), best_args, cfgs[best[1]]))
+    return _finish(outline, prob, best, cands, setup, mirror, ident_tol, check_stability,
+                   numerics, p_base, information=info)
+
+
+def _rms(out, prob):
+    r = out[1][: prob.n] / prob.sw[: prob.n]
+    rms = float(np.sqrt(np.mean(r**2)))
+    return rms if math.isfinite(rms) else math.inf
+
+
+def _converged(out, prob):
+    return bool(out[6]) or _gn_step_negligible(out[2], out[1], prob.n)
 
 
 def fit_outline(
@@ -778,6 +955,7 @@ def fit_outline(
     numerics: Numerics = DEFAULT,
     max_newton: int = 12,
     refine: int = 0,
+    screen: float | None = 2.0,
     progress=None,
 ) -> FitResult:
     r"""Fit the wall model to one traced outline.
@@ -791,9 +969,12 @@ def fit_outline(
     - `free`: names to fit (`AntherParams` fields and `"lambda_plus"`), e.g. `("lambda_plus",)`
       or `"lambda_plus,phi"`.
     - `lambda_plus`: start value (free) or fixed value (not free) of λ0⁺; when free and `None`,
-      a start is chosen in each case's region of the start parameters (case III: from the
-      outline's curvature).
+      each case starts from the member of the shape library (below) that fits the outline best.
     - `cases`: configurations to try; the admissible best fit wins (all are in `candidates`).
+    - `screen`: the cases are first compared on a shape library (`N_LIBRARY` equilibria per
+      case across its λ0⁺ region at the start parameters, each rigidly placed on the outline);
+      a case whose best library misfit is more than `screen` times the best case's is not
+      fitted (its candidate says so). `None` fits every case.
     - `mirror`: `False` (the outline follows the convention of `antherjax.outline`), `True`
       (it is the mirror locule), or `"auto"` (fit both, keep the better — not meaningful for a
       circular open wall, whose mirror image is another circular arc).
@@ -814,7 +995,7 @@ def fit_outline(
     kwargs = dict(free=free, lambda_plus=lambda_plus, cases=cases, weights=weights,
                   check_stability=check_stability, n_model=n_model, max_steps=max_steps, tol=tol,
                   ident_tol=ident_tol, numerics=numerics, max_newton=max_newton,
-                  refine=refine, progress=progress)
+                  refine=refine, screen=screen, progress=progress)
     if mirror == "auto":
         results = [fit_outline(outline, L0_um, params, mirror=m, **kwargs) for m in (False, True)]
         ok = [r for r in results if r.converged] or results
@@ -840,17 +1021,21 @@ def fit_outlines(
     numerics: Numerics = DEFAULT,
     max_newton: int = 12,
     refine: int = 0,
+    screen: float | None = 2.0,
     progress=None,
 ) -> list:
-    """Fit many outlines of the same wall model at once: one batched (`jax.lax.map`)
-    Levenberg–Marquardt solve per candidate case over the whole batch, then per outline the
-    best admissible case. Arguments as [`antherjax.fit_outline`][] (the same `L0_um`,
-    `params` and free names for every outline). Each case gets a budget of `max_steps`
-    Levenberg–Marquardt steps; with `refine` > 0, unconverged candidates whose misfit is
-    within a factor 3 of the outline's best are continued for up to `refine` more budgets
-    (a restart: off by default, as restarting resets the damping). **Returns:** a list of
-    `FitResult`.
+    """Fit many outlines of the same wall model (the same `L0_um`, `params` and free names);
+    arguments as [`antherjax.fit_outline`][].
+
+    The shape library (`N_LIBRARY` equilibria per case at the start parameters) is computed
+    once and shared: each outline is screened on it and fitted in the cases that pass the
+    screen, one after another (a sequential loop, not `vmap`: under `vmap` every outline's
+    adaptive shooting and Levenberg–Marquardt loop would run for as long as the slowest
+    one's). Progress goes to `progress` about once a second. **Returns:** a list of
+    `FitResult`, in the order of `outlines`.
     """
+    if screen is not None and not (isinstance(screen, (int, float)) and screen >= 1):
+        raise ParameterError(f"screen must be None or a factor >= 1, got {screen!r}")
     setup = _setup(L0_um, params, free, cases, lambda_plus, numerics)
     say = progress or (lambda msg: None)
     outlines = list(outlines)
@@ -858,81 +1043,28 @@ def fit_outlines(
         raise ParameterError("no outlines to fit")
     n_pad = _pad(max(len(_coerce_data(o, False)) for o in outlines))
     probs = [_prepare(o, setup.L0_um, bool(mirror), weights, n_pad) for o in outlines]
-    free_lambda = "lambda_plus" in setup.free
     num = numerics._replace(max_newton=max_newton)
-    bests = [None] * len(probs)
-    cands = [[] for _ in probs]
-    p_bases = [None] * len(probs)
-    runs = []
-    for case in setup.case_codes:
-        cfg = _Config(case, setup.free_idx, setup.log, setup.params.formulation, num, n_model,
-                      max_steps, tol)
-        # One anchor per case (shared by the batch); case III starts from each outline's curvature.
-        if free_lambda and lambda_plus is None and case != 3:
-            lam0 = _case_starts(case, setup.tr, setup.params, None, True, None, mirror)
-            lam0 = lam0[0] if lam0 else None
-        elif free_lambda and lambda_plus is None:
-            lam0 = float(setup.tr.opening) - 0.1 if setup.tr is not None else 1.0
-        else:
-            lam0 = lambda_plus
-        anchor = None if lam0 is None else _anchor(case, setup.params, lam0, setup.tr)
-        if anchor is None:
-            for c in cands:
-                c.append({"case": CASE_NAMES[case], "rms": None, "admissible": False,
-                          "converged": False, "note": "no start equilibrium"})
-            continue
-        p_anchor, u_anchor = anchor
-        cx, cy, _, _ = _curve_jit(jnp.asarray(p_anchor), jnp.asarray(p_anchor),
-                                  jnp.asarray(u_anchor), cfg)
-        cx, cy = np.asarray(cx), np.asarray(cy)
-        z0s = []
-        for prob in probs:
-            p_start = np.array(p_anchor)
-            if case == 3 and free_lambda and lambda_plus is None:
-                lam_i = _case_starts(3, setup.tr, setup.params, None, True, prob.data[: prob.n],
-                                     mirror)[0]
-                p_start[rod.LAMBDA_PLUS] = lam_i
-                cxi, cyi, _, _ = _curve_jit(jnp.asarray(p_start), jnp.asarray(p_start),
-                                            jnp.asarray(u_anchor), cfg)
-                z0s.append(_z0(prob.data[: prob.n], cxi, cyi, p_start, setup))
-            else:
-                z0s.append(_z0(prob.data[: prob.n], cx, cy, p_start, setup))
-        t_start = time.perf_counter()
-        run = _CaseRun(case, cfg, p_anchor, u_anchor, probs, setup.L0_um)
-        run.step(np.stack(z0s))
-        runs.append(run)
-        say(f"case {CASE_NAMES[case]}: fitted in {time.perf_counter() - t_start:.2f} s"
-            + (f" (rms {run.rms[0]:.3g} um)" if len(probs) == 1 else ""))
-    # Refine: continue the unconverged candidates that are competitive (rms within a factor
-    # `_COMPETITIVE` of the outline's best so far) for up to `refine` more budgets.
-    for _ in range(refine):
-        best_rms = np.full(len(probs), np.inf)
-        for run in runs:
-            best_rms = np.minimum(best_rms, np.where(np.isfinite(run.rms), run.rms, np.inf))
-        todo = [run for run in runs
-                if np.any(~run.success & (run.rms <= _COMPETITIVE * best_rms + 1e-9))]
-        if not todo:
-            break
-        for run in todo:
-            t_start = time.perf_counter()
-            mask = ~run.success & (run.rms <= _COMPETITIVE * best_rms + 1e-9)
-            run.step(run.z, mask)
-            say(f"case {CASE_NAMES[run.case]}: refined in {time.perf_counter() - t_start:.2f} s"
-                + (f" (rms {run.rms[0]:.3g} um)" if len(probs) == 1 else ""))
-    for run in runs:
-        for i, prob in enumerate(probs):
-            cand, tup = _candidate(run.case, prob, run.outs[i])
-            cand["steps"] = int(run.steps[i])
-            cands[i].append(cand)
-            if bests[i] is None or tup[0] < bests[i][0]:
-                bests[i], p_bases[i] = tup, run.p_anchor
-    results = []
-    for o, prob, best, cand, pb in zip(outlines, probs, bests, cands, p_bases):
-        if best is None:
-            raise ConvergenceError("no case could be started for this outline "
-                                   "(no start equilibrium at the start parameters)")
-        results.append(_finish(o, prob, best, cand, setup, bool(mirror), ident_tol,
-                               check_stability, numerics, pb))
+    if not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ParameterError(f"max_steps must be a positive integer, got {max_steps!r}")
+    cfgs = {case: _Config(case, setup.free_idx, setup.log, setup.params.formulation, num,
+                          n_model, max_steps, tol)
+            for case in (*setup.case_codes, 3)}
+    t_start = time.perf_counter()
+    libs = {case: _library(case, setup, lambda_plus, cfgs[case]) for case in setup.case_codes}
+    say(f"shape library ({sum(len(lb.lams) for lb in libs.values() if lb is not None)} "
+        f"equilibria) in {time.perf_counter() - t_start:.2f} s")
+    single = len(probs) == 1
+    results, t_start, last = [], time.perf_counter(), time.perf_counter()
+    for i, (outline, prob) in enumerate(zip(outlines, probs)):
+        results.append(_fit_one(
+            outline, prob, setup, libs, cfgs, lam_given=lambda_plus, screen=screen,
+            refine=refine, mirror=bool(mirror), ident_tol=ident_tol,
+            check_stability=check_stability, numerics=numerics,
+            say=say if single else (lambda msg: None)))
+        now = time.perf_counter()
+        if not single and (now - last > 1.0 or i + 1 == len(probs)):
+            say(f"fitted {i + 1}/{len(probs)} outlines in {now - t_start:.1f} s")
+            last = now
     return results
 
 
