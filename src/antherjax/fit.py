@@ -221,62 +221,82 @@ class _StatisticalLM(optx.LevenbergMarquardt):
         return y_new, eqx.tree_at(lambda s: s.terminate, new_state, new_state.terminate | small), aux
 
 
-def _lm(z0, args, cfg):
-    """Levenberg–Marquardt (optimistix) from z0; then the residual Jacobian at the solution.
-
-    `args` = (p_base, p_anchor, u_anchor, data, sqrt_weights, L0); the sensitivity of the
-    anchor is computed here, once per fit.
-    """
+def _full_args(args, cfg):
+    """Residual arguments with the anchor's sensitivity ∂u/∂p (zeros for case III)."""
     p_base, p_anchor, u_anchor, data, sw, L0 = args
     sens = _sensitivity(p_anchor, u_anchor, cfg)
     if cfg.case == 3:
         u_anchor = jnp.zeros(3)
-    full = (p_base, p_anchor, u_anchor, sens, data, sw, L0)
+    return (p_base, p_anchor, u_anchor, sens, data, sw, L0)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _lm_core(z0, args, cfg):
+    """Levenberg–Marquardt (optimistix, `_StatisticalLM`) from z0: (z, success, steps).
+
+    `args` = (p_base, p_anchor, u_anchor, data, sqrt_weights, L0).
+    """
+    full = _full_args(args, cfg)
+    sw = args[4]
     dof = jnp.maximum(jnp.sum(sw > 0) - z0.shape[0], 1).astype(z0.dtype)
     solver = _StatisticalLM(rtol=cfg.tol, atol=cfg.tol, dof=dof)
     sol = optx.least_squares(
         lambda z, a: _residuals(z, a, cfg), solver, z0, full,
         max_steps=cfg.max_steps, throw=False,
     )
-    z = sol.value
-    jac, (r, cx, cy, state, ok) = jax.jacfwd(_residuals_aux, has_aux=True)(z, full, cfg)
-    success = (sol.result == optx.RESULTS.successful) & ok
-    return z, r, jac, cx, cy, state, success, sol.stats["num_steps"]
-
-
-_lm_jit = jax.jit(_lm, static_argnums=2)
+    return sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"]
 
 
 @functools.partial(jax.jit, static_argnums=2)
+def _jacobian(z, args, cfg):
+    """Residual Jacobian at z and the residual's aux: (jac, (r, cx, cy, state, ok))."""
+    return jax.jacfwd(_residuals_aux, has_aux=True)(z, _full_args(args, cfg), cfg)
+
+
+def _lm(z0, args, cfg):
+    """Levenberg–Marquardt from z0, then the residual Jacobian at the solution (host arrays):
+    (z, r, jac, cx, cy, state, success, steps)."""
+    z, success, steps = _lm_core(jnp.asarray(z0), args, cfg)
+    jac, (r, cx, cy, state, ok) = _jacobian(z, args, cfg)
+    return tuple(np.asarray(o) for o in (z, r, jac, cx, cy, state, success & ok, steps))
+
+
 def _information(z, args, cfg, rel_step=1e-5):
     r"""Observed information $\tfrac12\nabla^2 S = J^\top J + \sum_i r_i \nabla^2 r_i$ at z, by
-    central differences of the exact gradient $J^\top r$ (2 p residual Jacobians).
+    central differences of the exact gradient $J^\top r$ (2 p calls of the compiled residual
+    Jacobian, no further compilation).
 
     Gauss–Newton keeps only $J^\top J$. That is not enough here: where the placement can
     slide the traced points along the curved wall to mimic a change of λ0⁺ (outlines crowded
     near the base, for instance) the two nearly cancel in $J^\top J$, and the residuals'
     curvature — a point sliding a distance t along a wall of curvature κ moves κt²/2 off it —
     is what fixes the combination; error bars from $J^\top J$ alone came out up to 8× too wide
-    on such outlines (`fitting/results/recovery.md`).
+    on such outlines (`docs/fitting.md`).
     """
-    p_base, p_anchor, u_anchor, data, sw, L0 = args
-    sens = _sensitivity(p_anchor, u_anchor, cfg)
-    if cfg.case == 3:
-        u_anchor = jnp.zeros(3)
-    full = (p_base, p_anchor, u_anchor, sens, data, sw, L0)
-    h = rel_step * (1.0 + jnp.abs(z))
+    z = np.asarray(z, dtype=float)
+    h = rel_step * (1.0 + np.abs(z))
 
     def grad(zz):
-        jac, r = jax.jacfwd(lambda q: _residuals(q, full, cfg))(zz), _residuals(zz, full, cfg)
-        return jac.T @ r
+        jac, aux = _jacobian(jnp.asarray(zz), args, cfg)
+        return np.asarray(jac).T @ np.asarray(aux[0])
 
-    eye = jnp.eye(z.shape[0]) * h[:, None]
-    cols = jax.vmap(lambda e: (grad(z + e) - grad(z - e)))(eye) / (2.0 * h[:, None])
+    cols = np.stack([(grad(z + e) - grad(z - e)) / (2.0 * h[i])
+                     for i, e in enumerate(np.diag(h))], axis=1)
     return 0.5 * (cols + cols.T)
+
+
 @functools.partial(jax.jit, static_argnums=3)
 def _curve_jit(p, p_anchor, u_anchor, cfg):
     sens = jnp.zeros((u_anchor.shape[0], p.shape[0]))
     return _curve(p, p_anchor, u_anchor, sens, cfg)
+
+
+def _curve_at(p, u, cfg):
+    """The wall of an equilibrium with known unknowns `u`; the configuration is stripped of
+    what the wall does not depend on (free names, LM settings), so one compilation per case
+    serves every fit."""
+    cfg = cfg._replace(free=(), log=(), max_steps=0, tol=0.0)
+    return _curve_jit(jnp.asarray(p), jnp.asarray(p), jnp.asarray(u), cfg)
 
 
 # ----------------------------------------------------------------------------- results
@@ -587,7 +607,7 @@ def _library(case, setup, lam_given, cfg) -> _Library | None:
                 continue
             u = np.array([float(eq.moment_base), float(eq.contact_force), float(eq.contact_s)])
             u = u[:2] if case == 2 else u
-        cx, cy, _, ok = _curve_jit(jnp.asarray(p), jnp.asarray(p), jnp.asarray(u), cfg)
+        cx, cy, _, ok = _curve_at(p, u, cfg)
         if bool(ok):
             rows.append((float(lam), np.asarray(p), u, np.stack([cx, cy], -1)))
     if not rows:
@@ -859,7 +879,7 @@ def _starts(prob, setup, libs, cfgs, lam_given):
         if setup.tr is not None:
             lam = min(lam, float(setup.tr.opening) - 1e-2)
         p = setup.params.to_vector(max(lam, 0.05))
-        cx, cy, _, _ = _curve_jit(jnp.asarray(p), jnp.asarray(p), jnp.zeros(3), cfgs[3])
+        cx, cy, _, _ = _curve_at(p, np.zeros(3), cfgs[3])
         cost, rot, t = (np.asarray(a)[0] for a in _scan(
             data, w, jnp.stack([cx, cy], -1)[None, sub]))
         if float(cost) < starts[3][0]:
@@ -894,7 +914,7 @@ def _fit_one(outline, prob, setup, libs, cfgs, *, lam_given, screen, refine, mir
         args = (jnp.asarray(p_s), jnp.asarray(p_s), jnp.asarray(u_s), jnp.asarray(prob.data),
                 jnp.asarray(prob.sw), L0)
         t_start = time.perf_counter()
-        out = tuple(np.asarray(o) for o in _lm_jit(jnp.asarray(z0), args, cfgs[case]))
+        out = _lm(z0, args, cfgs[case])
         runs[case] = [out, int(out[7]), args, p_s]
         say(f"case {name}: fitted in {time.perf_counter() - t_start:.2f} s "
             f"(rms {_rms(out, prob):.3g} um)")
@@ -908,7 +928,7 @@ def _fit_one(outline, prob, setup, libs, cfgs, *, lam_given, screen, refine, mir
             break
         for case in todo:
             out, steps, args, p_s = runs[case]
-            new = tuple(np.asarray(o) for o in _lm_jit(jnp.asarray(out[0]), args, cfgs[case]))
+            new = _lm(out[0], args, cfgs[case])
             runs[case] = [new, steps + int(new[7]), args, p_s]
     best, p_base, best_args = None, None, None
     for case, (out, steps, args, p_s) in runs.items():
@@ -922,7 +942,7 @@ def _fit_one(outline, prob, setup, libs, cfgs, *, lam_given, screen, refine, mir
         raise ConvergenceError("no case could be started for this outline "
                                "(no start equilibrium at the start parameters)")
     cands = [entries[c] for c in setup.case_codes]
-    info = np.asarray(_information(jnp.asarray(best[2]), best_args, cfgs[best[1]]))
+    info = _information(best[2], best_args, cfgs[best[1]])
     return _finish(outline, prob, best, cands, setup, mirror, ident_tol, check_stability,
                    numerics, p_base, information=info)
 
