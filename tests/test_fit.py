@@ -119,3 +119,42 @@ def test_cli_fit_bad_file_one_line(tmp_path, capsys):
     code = main(["fit", str(tmp_path / "missing.csv"), "--L0", "2000"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "not found" in err and "\n" not in err
+
+
+def test_screen_skips_the_wrong_case_and_agrees_with_fitting_all(lily, lily_tr):
+    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, noise_um=2.0, rotation=0.4, seed=11,
+                                  transitions=lily_tr)
+    screened = aj.fit_outline(out, L0, lily, cases=CASES, check_stability=False)
+    full = aj.fit_outline(out, L0, lily, cases=CASES, check_stability=False, screen=None)
+    by_case = {c["case"]: c for c in screened.candidates}
+    # The open arc cannot make a closed outline: screened out on the shape library.
+    assert by_case["III"].get("screened") and by_case["III"]["scan_rms"] > 2 * by_case["II"]["scan_rms"]
+    assert "screened out" in repr(screened)
+    assert all(not c.get("screened") for c in full.candidates)
+    assert screened.case == full.case == "II"
+    assert screened.values["lambda_plus"] == pytest.approx(full.values["lambda_plus"], abs=1e-6)
+
+
+def test_observed_information_is_gauss_newton_at_zero_residual(lily, lily_tr):
+    # With no noise the residuals vanish at the fit, so ½∇²S = JᵀJ + Σ r ∇²r reduces to JᵀJ:
+    # a check of the finite-difference Hessian against an exact identity. The outline stops
+    # short of the wall's ends: a point at an end is at a Euclidean distance r from the end
+    # vertex, whose Hessian (I − nnᵀ)/r makes r∇²r finite however small r is.
+    from antherjax import fit as F
+
+    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, rotation=0.9, coverage=(0.02, 0.98),
+                                  transitions=lily_tr)
+    setup = F._setup(L0, lily, ("lambda_plus",), ("II",), None, F.DEFAULT)
+    prob = F._prepare(out, L0, False, "arclength", F._pad(50))
+    cfg = F._Config(2, setup.free_idx, setup.log, "thin", F.DEFAULT._replace(max_newton=12),
+                    161, 60, 1e-5)
+    lib = F._library(2, setup, None, cfg)
+    _, p_s, u_s, rot, t = F._starts(prob, setup, {2: lib}, {2: cfg, 3: cfg._replace(case=3)},
+                                    None)[2]
+    args = (p_s, p_s, u_s, prob.data, prob.sw, L0)
+    z0 = np.array([np.log(p_s[7]), rot, *t])
+    z, r, jac = F._lm(z0, args, cfg)[:3]
+    assert np.sqrt(np.mean(r**2)) < 0.05  # µm: at the noiseless optimum
+    info = F._information(z, args, cfg)
+    gn = jac.T @ jac
+    assert np.abs(info - gn).max() < 1e-5 * np.abs(gn).max()

@@ -280,7 +280,6 @@ def _cmd_animate(args) -> int:
         for event in info["events"]:
             print(f"{event['path']:12s} lambda_plus = {event['lambda_plus']:.4f}  "
                   f"{event['caption']}")
-        print(f"wrote {info['out']} ({info['frames']} frames, {info['seconds']:.1f} s)")
     return 0
 
 
