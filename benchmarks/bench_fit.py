@@ -5,7 +5,12 @@
 - a batch of N outlines (default 100) fitted by `fit_outlines` (one batched (lax.map)
   Levenberg–Marquardt solve per case).
 
-Usage: python benchmarks/bench_fit.py [--batch N]
+- with `--shared N`: N outlines of one anther (hydrations 1.2-1.8) sharing Φ, started 20 %
+  off (Φ = 4 for a true 5): `fit_shared` (profile Gauss–Newton; and with an optax Adam phase)
+  against `fit_joint` (one Levenberg–Marquardt solve over everything), at N and, for
+  `fit_shared` alone, at 4 N.
+
+Usage: python benchmarks/bench_fit.py [--batch N] [--skip-batch] [--shared N]
 """
 
 import argparse
@@ -32,6 +37,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--skip-batch", action="store_true")
+    ap.add_argument("--shared", type=int, default=0)
     args = ap.parse_args()
     p = aj.AntherParams.lily()
     tr = aj.transitions(p)
@@ -44,6 +50,8 @@ def main():
     res, first, warm = timed(lambda: aj.fit_outline(out, 2000.0, p, cases=("II",),
                                                     check_stability=False))
     print(f"single fit, case II forced, lambda_plus free: warm {warm:.3f} s")
+    if args.shared:
+        shared_bench(p, tr, args.shared)
     if args.skip_batch:
         return
     rng = np.random.default_rng(0)
@@ -58,6 +66,31 @@ def main():
     warm = time.perf_counter() - t
     print(f"batch of {args.batch}: first call {first:.1f} s, warm {warm:.1f} s "
           f"({warm / args.batch:.2f} s per outline); converged {sum(r.converged for r in rs)}")
+
+
+def shared_bench(p, tr, n):
+    import optax
+
+    from antherjax.population import fit_shared
+
+    rng = np.random.default_rng(1)
+    start = p.replace(phi=4.0)
+    for size, joint in ((n, True), (4 * n, False)):
+        lams = rng.uniform(1.2, 1.8, size)
+        outs = [aj.synthetic_outline(p, float(lam), 2000.0, n=50, noise_um=3.0,
+                                     rotation=float(rng.uniform(-3, 3)), seed=100 + i,
+                                     transitions=tr)[0] for i, lam in enumerate(lams)]
+        runs = [("fit_shared (profile Gauss-Newton)", lambda: fit_shared(outs, 2000.0, start)),
+                ("fit_shared + optax.adam(0.05) phase", lambda: fit_shared(
+                    outs, 2000.0, start, optimizer=optax.adam(0.05), batch_size=4, epochs=3))]
+        if joint:
+            runs.append(("fit_joint (LM over everything)",
+                         lambda: aj.fit_joint(outs, 2000.0, start, shared=("phi",))))
+        for label, fn in runs:
+            res, first, warm = timed(fn, repeats=1)
+            print(f"{size} outlines sharing phi, {label}: warm {warm:.1f} s (first {first:.1f} s);"
+                  f" phi = {res.values['phi']:.3f} +- {res.stderr['phi'] or float('nan'):.3f}"
+                  f" (true 5), converged {res.converged}")
 
 
 if __name__ == "__main__":

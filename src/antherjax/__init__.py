@@ -20,6 +20,7 @@ from .errors import InputError  # noqa: E402
 from .outline import Outline, read_outline  # noqa: E402
 from .fit import FitResult, fit_outline, fit_outlines, fit_joint, synthetic_outline  # noqa: E402
 from .stiffness import StiffnessResult, stiffness_from_load  # noqa: E402
+from .population import fit_shared  # noqa: E402
 from .cellscale import CellScale  # noqa: E402
 from .phenotype import Phenotype, Prediction, opening_margin, phase_diagram, predict  # noqa: E402
 
@@ -35,6 +36,7 @@ __all__ = [
     "Outline",
     "StiffnessResult",
     "fit_joint",
+    "fit_shared",
     "fit_outline",
     "fit_outlines",
     "read_outline",

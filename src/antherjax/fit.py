@@ -82,6 +82,7 @@ class _Config(NamedTuple):
     n_model: int
     max_steps: int
     tol: float
+    stop_frac: float = 0.05  # `_StatisticalLM`: stop once a step is below this many std errors
 
 
 # ----------------------------------------------------------------------------- model
@@ -239,7 +240,7 @@ def _lm_core(z0, args, cfg):
     full = _full_args(args, cfg)
     sw = args[4]
     dof = jnp.maximum(jnp.sum(sw > 0) - z0.shape[0], 1).astype(z0.dtype)
-    solver = _StatisticalLM(rtol=cfg.tol, atol=cfg.tol, dof=dof)
+    solver = _StatisticalLM(rtol=cfg.tol, atol=cfg.tol, dof=dof, frac=cfg.stop_frac)
     sol = optx.least_squares(
         lambda z, a: _residuals(z, a, cfg), solver, z0, full,
         max_steps=cfg.max_steps, throw=False,
