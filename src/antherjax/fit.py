@@ -71,6 +71,9 @@ CASE_NAMES = {1: "I", 2: "II", 3: "III"}
 CASE_CODES = {"I": 1, "II": 2, "III": 3}
 _PLACEMENT = ("rotation", "tx", "ty")
 _ADMISSIBLE_TOL = 1e-6
+#: Residual of a point where the equilibrium solve failed (per unit weight): large and constant,
+#: so Levenberg–Marquardt rejects the step; a residual this large marks a failed solve.
+_FAILED_RESIDUAL = 1e3
 
 
 class _Config(NamedTuple):
@@ -86,6 +89,15 @@ class _Config(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- model
+def _with_free(p, idx, log, z):
+    """Host side: a copy of the packed parameters `p` with entries `idx` set from the leading
+    entries of `z` (exponentiated where `log`)."""
+    p = np.array(p, dtype=float)
+    for j, (ix, lg) in enumerate(zip(idx, log)):
+        p[ix] = math.exp(z[j]) if lg else float(z[j])
+    return p
+
+
 def _unpack(z, p_base, cfg):
     k = len(cfg.free)
     vals = [jnp.exp(z[i]) if cfg.log[i] else z[i] for i in range(k)]
@@ -184,7 +196,7 @@ def _residuals_aux(z, args, cfg):
     r = sw * d
     ok = ok & jnp.all(jnp.isfinite(r))
     # A failed Newton solve gives a large constant misfit: Levenberg–Marquardt rejects the step.
-    r = jnp.where(ok, r, 1e3 * jnp.maximum(sw, 1e-3))
+    r = jnp.where(ok, r, _FAILED_RESIDUAL * jnp.maximum(sw, 1e-3))
     return r, (r, cx, cy, state, ok)
 
 
@@ -494,7 +506,7 @@ def _scan(data, w, curves):
     return jax.vmap(one_curve)(curves)
 
 
-def _curvature_start(data, mirror):
+def _curvature_start(data):
     """λ0⁺-free estimate of the wall's signed curvature (1/L0 units): algebraic circle fit."""
     x, y = data[:, 0], data[:, 1]
     a = np.stack([x, y, np.ones_like(x)], -1)
@@ -762,10 +774,9 @@ def _setup(L0_um, params, free, cases, lambda_plus, numerics) -> _Setup:
 
 def _candidate(case, prob, out):
     """Summarise one LM run (host side): (candidate dict, best-tuple)."""
-    z, r, jac, cx, cy, state, success, steps = (np.asarray(o) for o in out)
-    success = bool(success) or _gn_step_negligible(jac, r, prob.n)
-    d = r[: prob.n] / prob.sw[: prob.n]
-    rms = float(np.sqrt(np.mean(d**2)))
+    z, r, jac, cx, cy, state, _, steps = out
+    success = _converged(out, prob)
+    rms = _rms(r, prob)
     adm, why = _admissible(case, state)
     ok = adm and bool(success)
     cand = {"case": CASE_NAMES[case], "rms": rms, "admissible": adm,
@@ -781,7 +792,7 @@ def _gn_step_negligible(jac, r, n, frac=0.05):
     parameter's standard error (used when Levenberg–Marquardt stops on its step budget on the
     slightly kinked polyline misfit)."""
     jac, r = np.asarray(jac), np.asarray(r)
-    if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(r))) or np.max(np.abs(r)) >= 1e3:
+    if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(r))) or np.max(np.abs(r)) >= _FAILED_RESIDUAL:
         return False
     step, *_ = np.linalg.lstsq(jac, -r, rcond=None)
     sigma2 = float(np.sum(r**2)) / max(n - jac.shape[1], 1)
@@ -807,9 +818,7 @@ def _finish(outline, prob, best, candidates, setup, mirror, ident_tol, check_sta
     values = dict(zip(free, vals))
     stderr = {n: (None if n in report.not_identifiable else float(se[i]))
               for i, n in enumerate(free)}
-    p_fit = np.array(p_base, dtype=float)
-    for i, idx in enumerate(free_idx):
-        p_fit[idx] = vals[i]
+    p_fit = _with_free(p_base, free_idx, log, z)
     lam_fit = float(p_fit[rod.LAMBDA_PLUS])
     try:
         fitted = AntherParams(**{n: float(p_fit[i]) for i, n in enumerate(FIELDS)},
@@ -835,7 +844,7 @@ def _finish(outline, prob, best, candidates, setup, mirror, ident_tol, check_sta
         stderr=stderr,
         covariance=cov,
         case=CASE_NAMES[case],
-        rms_um=float(np.sqrt(np.mean((r[: prob.n] / prob.sw[: prob.n]) ** 2))),
+        rms_um=_rms(r, prob),
         converged=bool(ok),
         params=fitted,
         lambda_plus=lam_fit,
@@ -876,7 +885,7 @@ def _starts(prob, setup, libs, cfgs, lam_given):
     if 3 in starts and "lambda_plus" in setup.free and lam_given is None:
         # Also the free arc with the outline's own curvature (covers walls opened wider than
         # the library reaches).
-        lam = _lambda_for_curvature(setup.params, _curvature_start(prob.data[: prob.n], False))
+        lam = _lambda_for_curvature(setup.params, _curvature_start(prob.data[: prob.n]))
         if setup.tr is not None:
             lam = min(lam, float(setup.tr.opening) - 1e-2)
         p = setup.params.to_vector(max(lam, 0.05))
@@ -918,13 +927,15 @@ def _fit_one(outline, prob, setup, libs, cfgs, *, lam_given, screen, refine, mir
         out = _lm(z0, args, cfgs[case])
         runs[case] = [out, int(out[7]), args, p_s]
         say(f"case {name}: fitted in {time.perf_counter() - t_start:.2f} s "
-            f"(rms {_rms(out, prob):.3g} um)")
+            f"(rms {_rms(out[1], prob):.3g} um)")
     # Refine: continue unconverged candidates whose misfit is within a factor `_COMPETITIVE`
     # of the best, for up to `refine` more budgets.
     for _ in range(refine):
-        best_rms = min((_rms(r[0], prob) for r in runs.values()), default=math.inf)
+        rms = {c: _rms(r[0][1], prob) for c, r in runs.items()}
+        rms = {c: v if math.isfinite(v) else math.inf for c, v in rms.items()}
+        best_rms = min(rms.values(), default=math.inf)
         todo = [c for c, r in runs.items()
-                if not _converged(r[0], prob) and _rms(r[0], prob) <= _COMPETITIVE * best_rms]
+                if not _converged(r[0], prob) and rms[c] <= _COMPETITIVE * best_rms]
         if not todo:
             break
         for case in todo:
@@ -948,10 +959,9 @@ def _fit_one(outline, prob, setup, libs, cfgs, *, lam_given, screen, refine, mir
                    numerics, p_base, information=info)
 
 
-def _rms(out, prob):
-    r = out[1][: prob.n] / prob.sw[: prob.n]
-    rms = float(np.sqrt(np.mean(r**2)))
-    return rms if math.isfinite(rms) else math.inf
+def _rms(r, prob):
+    """RMS misfit (µm) of the outline's real points from the weighted residual `r`."""
+    return float(np.sqrt(np.mean((r[: prob.n] / prob.sw[: prob.n]) ** 2)))
 
 
 def _converged(out, prob):
@@ -1194,7 +1204,7 @@ def _joint_residuals(z, args, jc):
         oks.append(jnp.all(ok_g))
     r = jnp.concatenate(res)
     ok = jnp.all(jnp.stack(oks)) & jnp.all(jnp.isfinite(r))
-    return jnp.where(ok, r, 1e3 * jnp.maximum(sw.reshape(-1), 1e-3))
+    return jnp.where(ok, r, _FAILED_RESIDUAL * jnp.maximum(sw.reshape(-1), 1e-3))
 
 
 @functools.partial(jax.jit, static_argnums=2)

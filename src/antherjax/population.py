@@ -43,8 +43,9 @@ import numpy as np
 
 from .errors import ConvergenceError, ParameterError
 from .fit import (
-    _LOG, CASE_CODES, NAMES, Identifiability, JointFitResult, _coerce_data, _coerce_free,
-    _Config, _jacobian, _lm, _pad, _placement_z, _prepare, fit_outlines,
+    _FAILED_RESIDUAL, _LOG, CASE_CODES, NAMES, Identifiability, JointFitResult, _coerce_data,
+    _coerce_free, _Config, _jacobian, _lm, _pad, _placement_z, _prepare, _rms, _with_free,
+    fit_outlines,
 )
 from .numerics import DEFAULT, Numerics
 from .params import AntherParams
@@ -74,16 +75,13 @@ class _Outline:
         the new state (not yet committed)."""
         out = _lm(self.z, self.args(p_base), self.own_cfg)
         z, r, state, ok = out[0], out[1], out[5], bool(np.all(np.isfinite(out[1])))
-        ok &= float(np.max(np.abs(r))) < 1e3  # the failed-solve sentinel
+        ok &= float(np.max(np.abs(r))) < _FAILED_RESIDUAL
         return float(r @ r), z, state, ok
 
     def commit(self, p_base, z, state):
         # Re-anchor at the new equilibrium so the first-order prediction stays accurate.
         self.z = z
-        p = np.array(p_base)
-        for j, (ix, lg) in enumerate(zip(self.own_cfg.free, self.own_cfg.log)):
-            p[ix] = math.exp(z[j]) if lg else z[j]
-        self.p = p
+        self.p = _with_free(p_base, self.own_cfg.free, self.own_cfg.log, z)
         if self.own_cfg.case != 3:
             self.u = np.asarray(state[: len(self.u)], dtype=float)
 
@@ -178,10 +176,7 @@ def fit_shared(
     p0 = np.asarray(params.to_vector(1.0), dtype=float)
 
     def p_base(z_s):
-        p = p0.copy()
-        for j, (ix, lg) in enumerate(zip(s_idx, s_log)):
-            p[ix] = math.exp(z_s[j]) if lg else z_s[j]
-        return p
+        return _with_free(p0, s_idx, s_log, z_s)
 
     def shared_text(z_s):
         return ", ".join(f"{n} = {math.exp(z_s[j]) if s_log[j] else z_s[j]:.5g}"
@@ -226,7 +221,7 @@ def fit_shared(
 
     def system(z_s):
         pb = p_base(z_s)
-        hess, grad, parts, rss = np.zeros((ks, ks)), np.zeros(ks), [], 0.0
+        hess, grad, parts, rss, resid = np.zeros((ks, ks)), np.zeros(ks), [], 0.0, []
         for item in items:
             a_ss, a_so, a_oo, b_s, r = item.blocks(z_s, pb, ks)
             a_oo_inv = np.linalg.pinv(a_oo, hermitian=True)
@@ -234,7 +229,8 @@ def fit_shared(
             grad += b_s
             parts.append((a_oo_inv, a_so))
             rss += float(r @ r)
-        return hess, grad, parts, rss
+            resid.append(r)
+        return hess, grad, parts, rss, resid
 
     rss, new, ok = profile(z_s)
     if not ok:
@@ -243,8 +239,9 @@ def fit_shared(
     n_data = sum(item.prob.n for item in items)
     dof = max(n_data - ks - n_out * (kp + 3), 1)
     converged, mu = False, 1e-3
+    current = system(z_s)
     for it in range(max_iterations):
-        hess, grad, parts, rss = system(z_s)
+        hess, grad, parts, rss, _ = current
         step0 = np.linalg.solve(hess, -grad)
         step_se = math.sqrt(max(float(step0 @ hess @ step0), 0.0) / (rss / dof))
         if step_se < step_tol:
@@ -262,10 +259,11 @@ def fit_shared(
             break
         z_s = z_s + step
         commit(z_s, new)
+        current = system(z_s)
         mu = max(mu * 0.3, 1e-6)
         say(f"profile Gauss-Newton {it + 1}: rms {math.sqrt(rss_new / n_data):.4g} um, "
             f"{shared_text(z_s)} (undamped step was {step_se:.2g} standard errors)")
-    hess, grad, parts, rss = system(z_s)
+    hess, grad, parts, rss, resid = current
     sigma2 = rss / dof
     h_inv = np.linalg.pinv(hess, hermitian=True)
     names = shared_names + tuple(f"{n}[{i}]" for i in range(n_out) for n in per_names)
@@ -301,10 +299,7 @@ def fit_shared(
         names=shared_names, singular_values=rel, correlations=corr, not_identifiable=not_ident,
         combinations=(), notes=(("the shared parameters are not identifiable from these "
                                  "outlines",) if not_ident else ()))
-    rms = []
-    for item in items:
-        r = item.blocks(z_s, p_base(z_s), ks)[4][: item.prob.n] / item.prob.sw[: item.prob.n]
-        rms.append(float(np.sqrt(np.mean(r**2))))
+    rms = [_rms(r, item.prob) for r, item in zip(resid, items)]
     say(f"fit_shared: {time.perf_counter() - t_start:.1f} s, converged {converged}")
     return JointFitResult(
         names=names, values=dict(zip(names, vals.tolist())),
