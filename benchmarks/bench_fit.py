@@ -64,8 +64,10 @@ def main():
     t = time.perf_counter()
     rs = aj.fit_outlines(outs, 2000.0, p, check_stability=False)
     warm = time.perf_counter() - t
+    steps = [c["steps"] for r in rs for c in r.candidates if c.get("steps") is not None]
     print(f"batch of {args.batch}: first call {first:.1f} s, warm {warm:.1f} s "
-          f"({warm / args.batch:.2f} s per outline); converged {sum(r.converged for r in rs)}")
+          f"({warm / args.batch:.2f} s per outline); converged {sum(r.converged for r in rs)}; "
+          f"{len(steps)} cases fitted, {np.mean(steps):.1f} Levenberg-Marquardt steps each")
 
 
 def shared_bench(p, tr, n):

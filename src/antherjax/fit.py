@@ -283,8 +283,8 @@ def _information(z, args, cfg, rel_step=1e-5):
     slide the traced points along the curved wall to mimic a change of λ0⁺ (outlines crowded
     near the base, for instance) the two nearly cancel in $J^\top J$, and the residuals'
     curvature — a point sliding a distance t along a wall of curvature κ moves κt²/2 off it —
-    is what fixes the combination; error bars from $J^\top J$ alone came out up to 8× too wide
-    on such outlines (`docs/fitting.md`).
+    is what fixes the combination; error bars from $J^\top J$ alone came out 2.4× too wide
+    (median) and up to 18× on such outlines (`fitting/error_bars.py`).
     """
     z = np.asarray(z, dtype=float)
     h = rel_step * (1.0 + np.abs(z))
