@@ -26,13 +26,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import antherjax as aj
-from antherjax import shooting
-from antherjax.implicit import implicit_root
-from antherjax.numerics import DEFAULT
-from antherjax.transitions import transitions
+from antherjax.solvers import shooting
+from antherjax.solvers.implicit import implicit_root
+from antherjax.solvers.numerics import DEFAULT
+from antherjax.analysis.transitions import transitions
 
-from antherjax import peers
-from antherjax.bench import median_time
+from timing import median_time  # noqa: I001  (puts tests/ on sys.path for peers)
+
+import peers
 
 LAM = 1.6
 GUESS = (-1.2, 1.4)

@@ -73,7 +73,7 @@ def main():
 def shared_bench(p, tr, n):
     import optax
 
-    from antherjax.population import fit_shared
+    from antherjax.fit.shared import fit_shared
 
     rng = np.random.default_rng(1)
     start = p.replace(phi=4.0)

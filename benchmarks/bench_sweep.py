@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import antherjax as aj
-from antherjax.equilibrium import _solve
-from antherjax.sweep import sweep
+from antherjax.analysis.equilibrium import equilibrium_of_vector
+from antherjax.analysis.sweep import sweep
 
 
 def timed(fn, repeats=3):
@@ -60,7 +60,7 @@ def main(argv=None):
     tr = aj.transitions(params)
     lams = jnp.linspace(0.56, 1.9, 200)
     base = jnp.asarray(params.to_vector(1.0))
-    one = lambda lam: _solve.__wrapped__(base.at[7].set(lam), tr.branches, "thin", "dehydration",
+    one = lambda lam: equilibrium_of_vector(base.at[7].set(lam), tr.branches, "thin", "dehydration",
                                          aj.Numerics())[0]["contact_force"]
     vm = jax.jit(jax.vmap(one))
     lm = jax.jit(lambda x: jax.lax.map(one, x))

@@ -3,7 +3,7 @@
 For α ∈ {10, 1e2, 1e3, 1e4, 1e6, 1e8} and three wall geometries (the wild type; a long, tightly
 curled wall x0 = 0.02, Φ = 50; a wall clamped nearly flat outwards, θ0 = π, x0 = 0.05) the
 equilibria at four points of the closed family are solved by single shooting
-(`antherjax.shooting`, Dopri5 at 1e-11) and by multiple shooting (`antherjax.multishoot`, K = 8):
+(`antherjax.solvers.shooting`, Dopri5 at 1e-11) and by multiple shooting (`antherjax.solvers.multishoot`, K = 8):
 
 - `mid`: stable case II, 60 % of the way from the opening to the snap-through;
 - `tangency`: case II at the snap-through, θ(1) = 3π/2 (the most curled case II wall, largest F);
@@ -39,11 +39,11 @@ import numpy as np
 import optimistix as optx
 
 import antherjax as aj
-from antherjax import multishoot as ms
-from antherjax import shooting
-from antherjax.implicit import implicit_root
-from antherjax.newton import newton_solve
-from antherjax.numerics import DEFAULT, Numerics
+from antherjax.solvers import multishoot as ms
+from antherjax.solvers import shooting
+from antherjax.solvers.implicit import implicit_root
+from antherjax.solvers.newton import newton_solve
+from antherjax.solvers.numerics import DEFAULT, Numerics
 
 ALPHAS = [10.0, 1e2, 1e3, 1e4, 1e6, 1e8]
 GEOMETRIES = {

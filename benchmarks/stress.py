@@ -36,9 +36,10 @@ import numpy as np
 import optimistix as optx
 
 import antherjax as aj
-from antherjax import rod, shooting
-from antherjax.newton import newton_solve
-from antherjax.numerics import integrate
+from antherjax.model import rod
+from antherjax.solvers import shooting
+from antherjax.solvers.newton import newton_solve
+from antherjax.solvers.numerics import integrate
 
 BASE = dict(alpha=1000.0, beta=0.2, phi=5.0, x0=1 / 3, theta0=2 * math.pi / 3)
 RANGES = {

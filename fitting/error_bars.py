@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 import antherjax as aj
-from antherjax import fit as F
+from antherjax.fit import single as F
 
 CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
           "designs": [("crowded near the base", 1.0, "arclength"), ("even", 0.0, "uniform")],

@@ -5,7 +5,7 @@ Configuration (CONFIG): a 0.01 N load (Notes S2, summarised in the paper), lily 
 hydration of the experiment are not in the paper, so the result is tabulated over them. With
 D* and Φ, β (the presets, or the joint fit of study (c) if `results/joint_fit.json` exists)
 the implied k⁺*, k⁻* and the h*-consistency are reported. Assumptions: see
-`antherjax.stiffness` (printed in the result).
+`antherjax.analysis.stiffness` (printed in the result).
 
 Usage: python fitting/weight_lifting.py; writes fitting/results/weight_lifting.md.
 """
@@ -14,7 +14,7 @@ import json
 import os
 
 import antherjax as aj
-from antherjax.stiffness import ASSUMPTIONS, implied_stiffnesses
+from antherjax.analysis.stiffness import ASSUMPTIONS, implied_stiffnesses
 
 CONFIG = {
     "load_N": 0.01,

@@ -1,5 +1,12 @@
+import pathlib
+import sys
+
 import jax
 import pytest
+
+# Tests live in one folder per layer (tests/model, tests/solvers, ...; imported with
+# --import-mode=importlib); the shared helpers and the SciPy peers sit here in tests/.
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
 
 jax.config.update("jax_enable_x64", True)
 
@@ -14,19 +21,6 @@ def lily():
 @pytest.fixture(scope="session")
 def lily_transitions(lily):
     return aj.transitions(lily)
-
-
-def central_difference(f, x, h):
-    """Central finite difference of a scalar or vector function along each coordinate of x."""
-    import numpy as np
-
-    x = np.asarray(x, dtype=float)
-    cols = []
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = h[i] if np.ndim(h) else h
-        cols.append((np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * e[i]))
-    return np.stack(cols, axis=-1)
 
 
 @pytest.fixture(scope="session")

@@ -2,57 +2,87 @@
 
 Implements the bilayer-rod model of Nelson et al. (New Phytologist 2012) as specified in
 MODEL.md: equilibria of the three configurations (closed case I, closed case II, open case III),
-their transitions with hysteresis, and everything differentiable in the parameters.
+their transitions with hysteresis, fits of traced locule outlines, and everything
+differentiable in the parameters.
+
+Layers (docs/architecture.md): `antherjax.model` (the physics, jax.numpy only) below
+`antherjax.solvers` (integration, Newton, implicit differentiation, shooting) below
+`antherjax.analysis` (equilibria, transitions, continuation, sweeps, stresses, stiffness,
+phenotypes) and `antherjax.fit` (outlines and parameter estimation), with `antherjax.plots`
+(the only importer of matplotlib) and `antherjax.cli` on top. This module only re-exports.
+
+**Double precision.** Importing antherjax sets `jax_enable_x64 = True` for the whole
+process: the shooting residuals are solved to 1e-10, out of reach in float32. Arrays the
+caller creates afterwards default to float64 too; call
+`jax.config.update("jax_enable_x64", False)` after the import to undo it for your own code
+(antherjax's results are then no longer guaranteed).
 """
 
 import jax
 
-# Double precision throughout: shooting residuals are solved to 1e-10.
 jax.config.update("jax_enable_x64", True)
 
-from .errors import AntherError, ConvergenceError, ParameterError  # noqa: E402
-from .params import AntherParams  # noqa: E402
-from .numerics import Numerics  # noqa: E402
-from .equilibrium import Equilibrium, Shape, equilibrium  # noqa: E402
-from .transitions import Transitions, transitions  # noqa: E402
-from .continuation import BifurcationDiagram, continuation  # noqa: E402
-from .errors import InputError  # noqa: E402
-from .outline import Outline, read_outline  # noqa: E402
-from .fit import FitResult, fit_outline, fit_outlines, fit_joint, synthetic_outline  # noqa: E402
-from .stiffness import StiffnessResult, stiffness_from_load  # noqa: E402
-from .population import fit_shared  # noqa: E402
-from .cellscale import CellScale  # noqa: E402
-from .phenotype import Phenotype, Prediction, opening_margin, phase_diagram, predict  # noqa: E402
+# ruff: noqa: E402
+from .errors import AntherError, ConvergenceError, InputError, ParameterError
+
+from .model.cellscale import CellScale
+from .model.params import AntherParams
+
+from .solvers.numerics import Numerics
+
+from .analysis.continuation import BifurcationDiagram, Branch, continuation
+from .analysis.equilibrium import Equilibrium, Shape, equilibrium
+from .analysis.phenotype import (
+    PhaseDiagram, Phenotype, Prediction, opening_margin, phase_diagram, predict,
+)
+from .analysis.stiffness import StiffnessResult, stiffness_from_load
+from .analysis.transitions import Transitions, transitions
+
+from .fit.outline import Outline, read_outline
+from .fit.shared import fit_shared
+from .fit.single import (
+    FitResult, Identifiability, JointFitResult, fit_joint, fit_outline, fit_outlines,
+    synthetic_outline,
+)
 
 __all__ = [
+    # errors
+    "AntherError",
+    "ConvergenceError",
+    "InputError",
+    "ParameterError",
+    # model
+    "AntherParams",
     "CellScale",
+    # solvers
+    "Numerics",
+    # analysis
+    "BifurcationDiagram",
+    "Branch",
+    "Equilibrium",
+    "PhaseDiagram",
     "Phenotype",
     "Prediction",
-    "opening_margin",
-    "phase_diagram",
-    "predict",
-    "FitResult",
-    "InputError",
-    "Outline",
-    "StiffnessResult",
-    "fit_joint",
-    "fit_shared",
-    "fit_outline",
-    "fit_outlines",
-    "read_outline",
-    "stiffness_from_load",
-    "synthetic_outline",
-    "AntherError",
-    "AntherParams",
-    "BifurcationDiagram",
-    "ConvergenceError",
-    "Equilibrium",
-    "Numerics",
-    "ParameterError",
     "Shape",
+    "StiffnessResult",
     "Transitions",
     "continuation",
     "equilibrium",
+    "opening_margin",
+    "phase_diagram",
+    "predict",
+    "stiffness_from_load",
     "transitions",
+    # fit
+    "FitResult",
+    "Identifiability",
+    "JointFitResult",
+    "Outline",
+    "fit_joint",
+    "fit_outline",
+    "fit_outlines",
+    "fit_shared",
+    "read_outline",
+    "synthetic_outline",
 ]
 __version__ = "0.1.0"

@@ -1,4 +1,4 @@
-"""Command line: `antherjax equilibrium | transitions | figures | demo | bench | fit | stiffness |
+"""Command line: `antherjax equilibrium | transitions | figures | demo | fit | stiffness |
 animate | phenotype` (`antherjax COMMAND --help`).
 
 Errors are one line on stderr and a non-zero exit (set ANTHERJAX_DEBUG=1 for a traceback).
@@ -48,7 +48,7 @@ def _add_param_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def _params_from(args):
-    from .params import AntherParams
+    from .model.params import AntherParams
 
     overrides = {
         key: getattr(args, key) for key in _PARAM_FIELDS if getattr(args, key) is not None
@@ -59,7 +59,7 @@ def _params_from(args):
 
 
 def _cmd_equilibrium(args) -> int:
-    from .equilibrium import equilibrium
+    from .analysis.equilibrium import equilibrium
 
     eq = equilibrium(_params_from(args), args.lambda_plus, path=args.path)
     if args.json:
@@ -77,7 +77,7 @@ def _cmd_equilibrium(args) -> int:
 
 
 def _cmd_transitions(args) -> int:
-    from .transitions import transitions
+    from .analysis.transitions import transitions
 
     tr = transitions(_params_from(args))
     if args.json:
@@ -95,10 +95,10 @@ def _cmd_demo(args) -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .equilibrium import equilibrium
-    from .params import AntherParams
-    from .plotting import plot_configurations
-    from .transitions import transitions
+    from .analysis.equilibrium import equilibrium
+    from .model.params import AntherParams
+    from .plots.walls import plot_configurations
+    from .analysis.transitions import transitions
 
     params = AntherParams.lily()
     start = time.perf_counter()
@@ -129,7 +129,7 @@ def _cmd_figures(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .figures import write_all
+    from .plots.figures import write_all
 
     start = time.perf_counter()
     write_all(args.out, progress=print)
@@ -137,20 +137,11 @@ def _cmd_figures(args) -> int:
     return 0
 
 
-def _cmd_bench(args) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from .bench import main as bench_main
-
-    return bench_main(quick=args.quick, as_json=args.json, plot_path=args.plot)
-
-
 def _cmd_fit(args) -> int:
     import threading
 
-    from .fit import fit_outline
-    from .outline import read_outline
+    from .fit.single import fit_outline
+    from .fit.outline import read_outline
 
     outline = read_outline(args.file, pixel_size_um=args.pixel_size)
     params = _params_from(args)
@@ -205,7 +196,7 @@ def _cmd_fit(args) -> int:
 
 
 def _cmd_stiffness(args) -> int:
-    from .stiffness import stiffness_from_load
+    from .analysis.stiffness import stiffness_from_load
 
     res = stiffness_from_load(
         args.load, _params_from(args), lambda_plus=args.lambda_plus,
@@ -225,8 +216,8 @@ def _cmd_stiffness(args) -> int:
 
 
 def _cmd_phenotype(args) -> int:
-    from .params import AntherParams
-    from .phenotype import Phenotype, predict
+    from .model.params import AntherParams
+    from .analysis.phenotype import Phenotype, predict
 
     f, S = args.thickening, args.epidermal_stiffening
     if f == 1.0 and S == 1.0:
@@ -269,7 +260,7 @@ def _cmd_animate(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .animate import animate
+    from .plots.animation import animate
 
     info = animate(args.out, _params_from(args), path=args.path, frames=args.frames,
                    fps=args.fps, lambda_range=tuple(args.range),
@@ -303,11 +294,6 @@ def build_parser() -> argparse.ArgumentParser:
     p_fig.add_argument("--out", default="out")
     p_fig.set_defaults(func=_cmd_figures)
 
-    p_bench = sub.add_parser("bench", help="work-precision benchmark against SciPy peers")
-    p_bench.add_argument("--quick", action="store_true", help="fewer repeats, no transitions")
-    p_bench.add_argument("--json", action="store_true")
-    p_bench.add_argument("--plot", default=None, help="write the work-precision PNG here")
-    p_bench.set_defaults(func=_cmd_bench)
 
     p_fit = sub.add_parser("fit", help="fit the model to a traced wall outline (CSV or ROI)")
     p_fit.add_argument("file", help="outline: CSV with header x,y (micrometres) or ImageJ .roi/.zip")

@@ -1,0 +1,28 @@
+"""Timing helpers shared by the benchmarks, and the path to the SciPy peers in `tests/`.
+
+The peers (`tests/peers.py`) need SciPy, a test-only dependency, so they live with the tests;
+importing this module puts `tests/` on `sys.path` so that `import peers` works here too.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import statistics
+import sys
+import time
+
+_TESTS = pathlib.Path(__file__).resolve().parents[1] / "tests"
+if str(_TESTS) not in sys.path:
+    sys.path.insert(0, str(_TESTS))
+
+
+def median_time(fn, repeats, warmup=1):
+    """Median wall time of `fn()` over `repeats` calls after `warmup` calls; and its last value."""
+    for _ in range(warmup):
+        out = fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out

@@ -1,0 +1,96 @@
+"""Numerical settings shared by the solvers, and the diffrax integration of the rod.
+
+Default: Dopri5 with rtol = atol = 1e-11. On the wild-type case II solve it reaches an error
+of about 2e-11 in (m(0), F) — as accurate as SciPy's DOP853 shooting at rtol 1e-10 — in
+about 0.5 ms warm; Tsit5 and Dopri8 were slower at equal error on this problem
+(`benchmarks/bench_equilibrium.py`, README "Speed").
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import diffrax
+
+from ..model.rod import vector_field
+
+_SOLVERS = {
+    "tsit5": diffrax.Tsit5,
+    "dopri5": diffrax.Dopri5,
+    "dopri8": diffrax.Dopri8,
+    "heun": diffrax.Heun,
+    "bosh3": diffrax.Bosh3,
+    "kvaerno5": diffrax.Kvaerno5,
+}
+
+
+class Numerics(NamedTuple):
+    """Hashable solver settings (a static argument of every jitted solve).
+
+    **Arguments:**
+
+    - `solver`: diffrax solver name (`"tsit5"`, `"dopri5"`, `"dopri8"`, `"heun"`,
+      `"bosh3"`, `"kvaerno5"`).
+    - `rtol`, `atol`: the adaptive step-size controller's tolerances.
+    - `newton_tol`: Newton's tolerance on the (O(1)-scaled) shooting unknowns and residual.
+    - `max_steps`: integration step budget; exceeding it is reported as a failure.
+    - `max_newton`: Newton iteration budget.
+    """
+
+    solver: str = "dopri5"
+    rtol: float = 1e-11
+    atol: float = 1e-11
+    newton_tol: float = 1e-10
+    max_steps: int = 4096
+    max_newton: int = 40
+
+
+DEFAULT = Numerics()
+
+#: Locating transitions runs many Newton solves with 3–4 tangents and, for the fold, second
+#: derivatives; there Dopri8's fewer steps win: at rtol 1e-10 it locates the fold to 2e-12 in
+#: about 47 ms against Dopri5's 3e-11 in 85 ms (`antherjax bench`, README).
+TRANSITIONS_DEFAULT = Numerics(solver="dopri8", rtol=1e-10, atol=1e-10)
+
+
+def _make_solver(name: str):
+    try:
+        return _SOLVERS[name]()
+    except KeyError:
+        raise ValueError(f"unknown solver {name!r}; choose from {sorted(_SOLVERS)}") from None
+
+
+def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=None, adjoint=None,
+              tolerance=None):
+    """Integrate the rod equations over s ∈ [0, 1] from `state0 = (x, y, θ, m)`.
+
+    Returns the end state (shape (4,)) or, with `ts`, the states at those s (shape (n, 4)),
+    the success flag and the number of steps. `adjoint` defaults to forward mode, which is what
+    Newton's Jacobians need; implicit differentiation of the equilibria never
+    reverse-differentiates through this integration (see `implicit.py`). `tolerance`, if given,
+    replaces `numerics.rtol` and `numerics.atol` and may be a traced array (one compilation for a
+    whole work-precision sweep).
+    """
+    solver = _make_solver(numerics.solver)
+    term = diffrax.ODETerm(lambda s, y, a: vector_field(s, y, a, formulation))
+    saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts)
+    sol = diffrax.diffeqsolve(
+        term,
+        solver,
+        t0=0.0,
+        t1=1.0,
+        dt0=None,
+        y0=state0,
+        args=(p, nx, ny, scale),
+        saveat=saveat,
+        stepsize_controller=diffrax.PIDController(
+            rtol=numerics.rtol if tolerance is None else tolerance,
+            atol=numerics.atol if tolerance is None else tolerance,
+        ),
+        max_steps=numerics.max_steps,
+        adjoint=diffrax.ForwardMode() if adjoint is None else adjoint,
+        throw=False,
+    )
+    ys = sol.ys[0] if ts is None else sol.ys
+    return ys, sol.result == diffrax.RESULTS.successful, sol.stats["num_steps"]
+

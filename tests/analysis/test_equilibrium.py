@@ -1,0 +1,155 @@
+import math
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import antherjax as aj
+from antherjax.model import rod
+from antherjax.solvers.numerics import Numerics
+
+
+def _reintegrate_bc(eq, rtol=1e-13):
+    """Boundary-condition residual of a closed equilibrium, re-integrated at a tight tolerance."""
+    p = eq.params.to_vector(eq.lambda_plus)
+    scale = float(eq.contact_s) if eq.case == "I" else 1.0
+    term = diffrax.ODETerm(lambda s, u, a: rod.vector_field(s, u, a, eq.params.formulation))
+    y0 = jnp.stack([p[rod.X0], 0.0, rod.clamp_angle(p), eq.moment_base])
+    sol = diffrax.diffeqsolve(
+        term, diffrax.Dopri8(), 0.0, 1.0, None, y0, args=(p, eq.contact_force, 0.0, scale),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol), max_steps=100000,
+    )
+    end = np.asarray(sol.ys[-1])
+    if eq.case == "I":
+        return max(abs(end[0]), abs(end[2] - 1.5 * math.pi), abs(end[3]))
+    return max(abs(end[0]), abs(end[3]))
+
+
+@pytest.mark.parametrize(
+    "lam, path, case",
+    [
+        (1.9, "dehydration", "I"),
+        (1.7, "dehydration", "I"),  # above the snap-through (1.679): still curled
+        (1.7, "rehydration", "II"),  # below the fold (1.829): still tips touching
+        (1.8, "rehydration", "II"),
+        (1.85, "rehydration", "I"),
+        (1.6, "dehydration", "II"),
+        (1.6, "rehydration", "II"),
+        (1.3, "dehydration", "III"),
+        (0.56, "rehydration", "III"),
+        (2.4, "dehydration", "III"),  # above the release (2.34): the unloaded wall coils in x > 0
+    ],
+)
+def test_path_picks_the_case_of_figure_2b(lily, lily_transitions, lam, path, case):
+    eq = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions)
+    assert eq.case == case
+    assert eq.converged and bool(eq.stable)
+    if case != "III":
+        assert _reintegrate_bc(eq) < 1e-8
+        assert float(eq.contact_force) > 0
+
+
+def test_hysteresis_window_has_two_stable_states(lily, lily_transitions):
+    dry = aj.equilibrium(lily, 1.75, path="dehydration", transitions=lily_transitions)
+    wet = aj.equilibrium(lily, 1.75, path="rehydration", transitions=lily_transitions)
+    assert (dry.case, wet.case) == ("I", "II")
+    # Fig. 2b: the curled state meets the symmetry line much lower than the tips-touching one.
+    assert float(dry.y_symmetry) < 0.5 < float(wet.y_symmetry)
+
+
+def test_without_transitions_gives_the_same_answer(lily, lily_transitions):
+    a = aj.equilibrium(lily, 1.62)
+    b = aj.equilibrium(lily, 1.62, transitions=lily_transitions)
+    assert float(a.contact_force) == pytest.approx(float(b.contact_force), rel=1e-10)
+
+
+def test_case_iii_is_the_closed_form_free_arc(lily, lily_transitions):
+    eq = aj.equilibrium(lily, 1.1, transitions=lily_transitions)
+    lam_f = (1 + 0.2 * 1.1) / 1.2
+    kappa_p = 5 * (1.1 - 1) / 1.2
+    th0 = math.pi / 3
+    th1 = th0 + lam_f * kappa_p
+    y_tip = (math.cos(th0) - math.cos(th1)) / kappa_p
+    assert float(eq.y_symmetry) == pytest.approx(y_tip, rel=1e-13)
+    assert float(eq.contact_force) == 0.0 and math.isnan(float(eq.contact_s))
+    shape = eq.shape(51)
+    np.testing.assert_allclose(np.diff(np.asarray(shape.theta)), lam_f * kappa_p / 50, rtol=1e-12)
+    assert np.all(np.asarray(shape.moment) == 0.0)
+
+
+def test_case_ii_shape_meets_its_boundary_conditions(lily, lily_transitions):
+    eq = aj.equilibrium(lily, 1.6, transitions=lily_transitions)
+    shape = eq.shape(101)
+    assert abs(float(shape.x[-1])) < 1e-9 and abs(float(shape.moment[-1])) < 1e-9
+    assert float(shape.x[0]) == pytest.approx(1 / 3) and float(shape.theta[0]) == pytest.approx(math.pi / 3)
+    assert float(shape.y[-1]) == pytest.approx(float(eq.y_symmetry), abs=1e-12)
+    # N·t = F cos θ and λ > 0 everywhere.
+    np.testing.assert_allclose(shape.tension, float(eq.contact_force) * np.cos(shape.theta), atol=1e-14)
+    assert np.all(np.asarray(shape.stretch) > 0)
+
+
+def test_case_i_shape_contact_and_free_tail(lily, lily_transitions):
+    eq = aj.equilibrium(lily, 1.8, transitions=lily_transitions)
+    sc = float(eq.contact_s)
+    assert 0 < sc < 1
+    shape = eq.shape(401)
+    s = np.asarray(shape.s)
+    tail = s > sc
+    # The tail is the unloaded arc: zero moment, constant turning rate λ_f κ_p.
+    lam_f, dtheta_f = map(float, rod.free_state(lily.to_vector(1.8)))
+    assert np.all(np.asarray(shape.moment)[tail] == 0.0)
+    ds = s[1] - s[0]
+    np.testing.assert_allclose(np.diff(np.asarray(shape.theta)[tail]), dtheta_f * ds, rtol=1e-10)
+    # Contact point on the symmetry line, tangent to it; the tail curls back into x > 0.
+    assert float(eq.tip[0]) == pytest.approx(0.0, abs=1e-10)
+    assert float(eq.tip[2]) == pytest.approx(1.5 * math.pi, abs=1e-10)
+    assert np.all(np.asarray(shape.x)[tail] > 0)
+    # Position is continuous across the contact point.
+    k = int(np.argmax(tail))
+    assert abs(float(shape.x[k]) - float(shape.x[k - 1])) < 2 * ds
+
+
+@pytest.mark.parametrize("bad", [float("nan"), 0.0, -1.0, float("inf"), "wet"])
+def test_bad_lambda_plus_is_a_one_line_error(lily, bad):
+    with pytest.raises(aj.ParameterError) as info:
+        aj.equilibrium(lily, bad)
+    assert "lambda_plus" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_bad_path(lily):
+    with pytest.raises(aj.ParameterError, match="path"):
+        aj.equilibrium(lily, 1.6, path="sideways")
+
+
+def test_non_convergence_is_reported_never_returned(lily, lily_transitions):
+    starved = Numerics(max_newton=1)
+    with pytest.raises(aj.ConvergenceError) as info:
+        aj.equilibrium(lily, 1.6, transitions=lily_transitions, numerics=starved)
+    assert "did not converge" in str(info.value) and "\n" not in str(info.value)
+    eq = aj.equilibrium(lily, 1.6, transitions=lily_transitions, numerics=starved, throw=False)
+    assert not eq.converged and int(eq.result) == 1
+
+
+def test_no_recompilation_across_parameter_values(lily, lily_transitions):
+    aj.equilibrium(lily, 1.6, transitions=lily_transitions)  # warm
+    events = []
+
+    def listener(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            events.append(duration)
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        for lam, phi in [(1.55, 5.0), (1.62, 5.1), (1.5, 4.9)]:
+            params = aj.AntherParams.lily(phi=phi)
+            aj.equilibrium(params, lam, transitions=lily_transitions)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert events == []
+
+
+def test_repr_is_readable(lily, lily_transitions):
+    text = repr(aj.equilibrium(lily, 1.6, transitions=lily_transitions))
+    assert text.startswith("Equilibrium(case=II") and "contact_force=1.6876" in text

@@ -1,0 +1,88 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import antherjax as aj
+from antherjax.solvers import shooting
+from antherjax.solvers.numerics import Numerics
+from helpers import central_difference
+
+# MODEL.md §5, thin formulation (printed to 4 decimals).
+REFERENCE = {
+    "lily": (1.4003, 1.6790, 1.8288),
+    "mutant": (1.2335, 1.3956, 1.4822),
+}
+
+
+@pytest.mark.parametrize("preset", ["lily", "mutant"])
+def test_reference_transitions(preset, lily_transitions):
+    tr = lily_transitions if preset == "lily" else aj.transitions(aj.AntherParams.mutant())
+    opening, snap, fold = REFERENCE[preset]
+    assert float(tr.opening) == pytest.approx(opening, abs=5e-5)
+    assert float(tr.snap_through) == pytest.approx(snap, abs=5e-5)
+    assert float(tr.fold) == pytest.approx(fold, abs=5e-5)
+    assert bool(tr.hysteresis) and bool(tr.converged)
+    assert float(tr.opening) < float(tr.snap_through) < float(tr.fold) < float(tr.release)
+
+
+def test_transitions_are_located_to_1e_8(lily, lily_transitions):
+    tight = aj.transitions(lily, numerics=Numerics(solver="dopri8", rtol=1e-13, atol=1e-13, newton_tol=1e-12))
+    for key in ("opening", "snap_through", "fold", "release"):
+        assert abs(float(getattr(tight, key)) - float(getattr(lily_transitions, key))) < 1e-8, key
+
+
+def test_fold_is_where_the_shooting_jacobian_is_singular(lily, lily_transitions):
+    static = ("thin", Numerics())
+    p = lily.to_vector(float(lily_transitions.fold))
+    u = lily_transitions.branches.fold[:2]
+    jac = np.asarray(jax.jacfwd(lambda v: shooting.case_ii(v, p, static)[0])(u))
+    sv = np.linalg.svd(jac, compute_uv=False)
+    assert sv[-1] / sv[0] < 1e-8
+    # Either side of the fold the Jacobian is regular: the branch turns there.
+    p_below = lily.to_vector(float(lily_transitions.fold) - 0.02)
+    eq = aj.equilibrium(lily, float(lily_transitions.fold) - 0.02, path="rehydration",
+                        transitions=lily_transitions)
+    jac = np.asarray(jax.jacfwd(lambda v: shooting.case_ii(v, p_below, static)[0])(
+        jnp.stack([eq.moment_base, eq.contact_force])))
+    sv = np.linalg.svd(jac, compute_uv=False)
+    assert sv[-1] / sv[0] > 1e-3
+
+
+def test_offset_formulation_moves_transitions_by_5_to_13_percent(lily_transitions):
+    offset = aj.transitions(aj.AntherParams.lily(formulation="offset"))
+    for key in ("opening", "snap_through", "fold"):
+        thin, off = float(getattr(lily_transitions, key)), float(getattr(offset, key))
+        # MODEL.md §2: "moves the paper's transitions by 5–13 %" (whole percent, so ±0.5 %).
+        shift = abs(off - thin) / thin
+        assert 0.045 < shift < 0.135, (key, thin, off)
+        assert off > thin  # every transition moves to larger λ0⁺ (wetter) in the offset form
+
+
+def test_transition_gradients_match_finite_differences():
+    nominal = np.array([1000.0, 0.2, 5.0, 0.0, 1.0, 1 / 3, 2 * np.pi / 3])
+    steps = np.array([1.0, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5])
+
+    def f(v):
+        tr = aj.transitions(aj.AntherParams(*[v[i] for i in range(7)]))
+        return jnp.stack([tr.opening, tr.snap_through, tr.fold, tr.release])
+
+    jac = np.asarray(jax.jacfwd(f)(jnp.asarray(nominal)))
+    fd = central_difference(lambda x: np.asarray(f(jnp.asarray(x))), nominal, steps)
+    scale = np.max(np.abs(fd), axis=1, keepdims=True)
+    np.testing.assert_allclose(jac / scale, fd / scale, atol=2e-6)
+    g = np.asarray(jax.grad(lambda v: f(v)[2])(jnp.asarray(nominal)))
+    np.testing.assert_allclose(g, jac[2], rtol=1e-9, atol=1e-12)
+    # Φ is the dominant group (paper, Results): it moves every transition.
+    assert np.all(np.abs(jac[:, 2]) > 1e-3)
+
+
+def test_plot_marks_every_transition(lily_transitions):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax = lily_transitions.plot()
+    xs = sorted(round(float(line.get_xdata()[0]), 4) for line in ax.get_lines())
+    expected = sorted(round(float(getattr(lily_transitions, k)), 4)
+                      for k in ("opening", "snap_through", "fold", "release"))
+    assert xs == expected
