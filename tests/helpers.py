@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
+import diffrax
+import jax.numpy as jnp
 import numpy as np
+
+from antherjax.model import rod
 
 
 def central_difference(f, x, h):
@@ -14,3 +20,19 @@ def central_difference(f, x, h):
         e[i] = h[i] if np.ndim(h) else h
         cols.append((np.asarray(f(x + e)) - np.asarray(f(x - e))) / (2 * e[i]))
     return np.stack(cols, axis=-1)
+
+
+def reintegrate_bc(eq, rtol=1e-13):
+    """Boundary-condition residual of a closed equilibrium, re-integrated at a tight tolerance."""
+    p = eq.params.to_vector(eq.lambda_plus)
+    scale = float(eq.contact_s) if eq.case == "I" else 1.0
+    term = diffrax.ODETerm(lambda s, u, a: rod.vector_field(s, u, a, eq.params.formulation))
+    y0 = jnp.stack([p[rod.X0], 0.0, rod.clamp_angle(p), eq.moment_base])
+    sol = diffrax.diffeqsolve(
+        term, diffrax.Dopri8(), 0.0, 1.0, None, y0, args=(p, eq.contact_force, 0.0, scale),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol), max_steps=100000,
+    )
+    end = np.asarray(sol.ys[-1])
+    if eq.case == "I":
+        return max(abs(end[0]), abs(end[2] - 1.5 * math.pi), abs(end[3]))
+    return max(abs(end[0]), abs(end[3]))

@@ -6,7 +6,7 @@ import pytest
 import antherjax as aj
 from antherjax.analysis.continuation import Branch
 from antherjax.plots.figures import case_ii_equilibrium
-from test_equilibrium import _reintegrate_bc
+from helpers import reintegrate_bc
 
 
 def test_diagram_has_every_branch_and_enough_points(lily_diagram):
@@ -42,7 +42,7 @@ def test_branch_points_are_equilibria(lily, lily_transitions, lily_diagram):
     b = lily_diagram.branches["II"]
     for i in (5, len(b) // 2, len(b) - 5):
         eq = case_ii_equilibrium(lily_diagram, i)
-        assert _reintegrate_bc(eq) < 1e-8
+        assert reintegrate_bc(eq) < 1e-8
     # Stable case II points agree with a direct equilibrium solve.
     i = int(np.argmin(np.abs(b.lambda_plus - 1.6)))
     eq = aj.equilibrium(lily, float(b.lambda_plus[i]), transitions=lily_transitions)

@@ -7,24 +7,9 @@ import numpy as np
 import pytest
 
 import antherjax as aj
+from helpers import reintegrate_bc
 from antherjax.model import rod
 from antherjax.solvers.numerics import Numerics
-
-
-def _reintegrate_bc(eq, rtol=1e-13):
-    """Boundary-condition residual of a closed equilibrium, re-integrated at a tight tolerance."""
-    p = eq.params.to_vector(eq.lambda_plus)
-    scale = float(eq.contact_s) if eq.case == "I" else 1.0
-    term = diffrax.ODETerm(lambda s, u, a: rod.vector_field(s, u, a, eq.params.formulation))
-    y0 = jnp.stack([p[rod.X0], 0.0, rod.clamp_angle(p), eq.moment_base])
-    sol = diffrax.diffeqsolve(
-        term, diffrax.Dopri8(), 0.0, 1.0, None, y0, args=(p, eq.contact_force, 0.0, scale),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol), max_steps=100000,
-    )
-    end = np.asarray(sol.ys[-1])
-    if eq.case == "I":
-        return max(abs(end[0]), abs(end[2] - 1.5 * math.pi), abs(end[3]))
-    return max(abs(end[0]), abs(end[3]))
 
 
 @pytest.mark.parametrize(
@@ -47,7 +32,7 @@ def test_path_picks_the_case_of_figure_2b(lily, lily_transitions, lam, path, cas
     assert eq.case == case
     assert eq.converged and bool(eq.stable)
     if case != "III":
-        assert _reintegrate_bc(eq) < 1e-8
+        assert reintegrate_bc(eq) < 1e-8
         assert float(eq.contact_force) > 0
 
 
