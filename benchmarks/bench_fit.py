@@ -2,8 +2,8 @@
 
 - single outline, 1 free parameter (λ0⁺) and 3 free parameters (λ0⁺, Φ, θ0), all three cases
   tried, warm (second call; compilation excluded and reported separately);
-- a batch of N outlines (default 100) fitted by `fit_outlines` (one batched (lax.map)
-  Levenberg–Marquardt solve per case).
+- a batch of N outlines (default 100) fitted by `fit_outlines` (one shape library shared by
+  the batch; the outlines are fitted one after another).
 
 - with `--shared N`: N outlines of one anther (hydrations 1.2-1.8) sharing Φ, started 20 %
   off (Φ = 4 for a true 5): `fit_shared` (profile Gauss–Newton; and with an optax Adam phase)

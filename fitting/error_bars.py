@@ -3,7 +3,7 @@
 Configuration (CONFIG below): lily parameters, λ0⁺ = 1.6 (case II, forced), L0* = 2000 µm,
 50 points, 3 µm noise, random rotations; two designs — points crowded near the base
 (`uneven=1`, arc-length weights) and evenly spaced (uniform weights). For each replicate the
-fit is run as `fit_outline` runs it (shape library start, `_StatisticalLM`), and the standard
+fit is run as `fit_outline` runs it (shape library start, `StatisticalLM`), and the standard
 error of λ0⁺ is computed both ways from the same Jacobian: with the observed information
 (what `fit_outline` reports) and with JᵀJ. Reported: the spread (standard deviation) of the
 fitted λ0⁺ over the replicates against the median and the maximum of each kind of error bar.
@@ -18,7 +18,12 @@ import time
 import numpy as np
 
 import antherjax as aj
-from antherjax.fit import single as F
+from antherjax.fit.library import best_starts, build_library
+from antherjax.fit.lm import LMSettings
+from antherjax.fit.misfit import padded_size, prepare
+from antherjax.fit.single import case_specs, fit_case, make_setup
+from antherjax.fit.uncertainty import error_bars, observed_information
+from antherjax.solvers.numerics import DEFAULT
 
 CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
           "designs": [("crowded near the base", 1.0, "arclength"), ("even", 0.0, "uniform")],
@@ -26,22 +31,20 @@ CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
 
 
 def one_fit(out, params, weights, L0):
-    setup = F._setup(L0, params, ("lambda_plus",), ("II",), None, F.DEFAULT)
-    prob = F._prepare(out, L0, False, weights, F._pad(len(out.xy)))
-    cfg = F._Config(2, setup.free_idx, setup.log, params.formulation,
-                    F.DEFAULT._replace(max_newton=12), 161, 60, 1e-5)
-    lib = F._library(2, setup, None, cfg)
-    _, p_s, u_s, rot, t = F._starts(prob, setup, {2: lib}, {2: cfg, 3: cfg._replace(case=3)},
-                                    None)[2]
-    args = (p_s, p_s, u_s, prob.data, prob.sw, L0)
-    z, r, jac = F._lm(np.array([np.log(p_s[7]), rot, *t]), args, cfg)[:3]
-    lam = float(np.exp(z[0]))
-    info = F._information(z, args, cfg)
+    setup = make_setup(L0, params, ("lambda_plus",), ("II",), None, DEFAULT)
+    prob = prepare(out, L0, False, weights, padded_size(len(out.xy)))
+    specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
+    lib = build_library(params, setup.tr, None, specs[2].wall)
+    start = best_starts(prob, {2: lib}, params, setup.tr, specs[3].wall, from_curvature=False)[2]
+    fit = fit_case(start, prob, setup, specs[2], LMSettings(60, 1e-5))
+    run = fit.run
+    lam = float(setup.free.natural(run.z)[0])
+    info = observed_information(run.z, fit.args, specs[2])
     se = {}
     for label, h in (("observed", info), ("JtJ", None)):
-        _, s, _ = F._identifiability(jac, ("lambda_plus",), [lam], (True,), prob.sw, r, prob.n,
-                                     1e-4, information=h)
-        se[label] = float(s[0])
+        bars = error_bars(run.jac, setup.free.names, [lam], setup.free.log, prob.sw, run.r,
+                          prob.n, 1e-4, information=h)
+        se[label] = float(bars.stderr[0])
     return lam, se
 
 

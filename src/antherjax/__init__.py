@@ -16,6 +16,10 @@ process: the shooting residuals are solved to 1e-10, out of reach in float32. Ar
 caller creates afterwards default to float64 too; call
 `jax.config.update("jax_enable_x64", False)` after the import to undo it for your own code
 (antherjax's results are then no longer guaranteed).
+
+**Compilation cache.** Importing antherjax also points JAX's persistent compilation cache at
+`$ANTHERJAX_CACHE` (default `~/.cache/antherjax/jax`; see `antherjax.cache`), so programs
+compiled once on a machine load in later processes. `ANTHERJAX_CACHE=off` opts out.
 """
 
 import jax
@@ -23,6 +27,11 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 # ruff: noqa: E402
+from . import cache
+
+# Compile once per machine, not once per process (opt out: ANTHERJAX_CACHE=off).
+cache.enable_compilation_cache()
+
 from .errors import AntherError, ConvergenceError, InputError, ParameterError
 
 from .model.cellscale import CellScale
@@ -31,19 +40,22 @@ from .model.params import AntherParams
 from .solvers.numerics import Numerics
 
 from .analysis.continuation import BifurcationDiagram, Branch, continuation
+from .analysis.equilibria import Equilibria, equilibria
 from .analysis.equilibrium import Equilibrium, Shape, equilibrium
 from .analysis.phenotype import (
     PhaseDiagram, Phenotype, Prediction, opening_margin, phase_diagram, predict,
 )
+from .analysis.sensitivity import SensitivityResult, sensitivity
 from .analysis.stiffness import StiffnessResult, stiffness_from_load
+from .analysis.sweep import sweep
 from .analysis.transitions import Transitions, transitions
 
+from .fit.joint import fit_joint
 from .fit.outline import Outline, read_outline
+from .fit.results import FitResult, Identifiability, JointFitResult
 from .fit.shared import fit_shared
-from .fit.single import (
-    FitResult, Identifiability, JointFitResult, fit_joint, fit_outline, fit_outlines,
-    synthetic_outline,
-)
+from .fit.single import fit_outline, fit_outlines
+from .fit.synthetic import synthetic_outline
 
 __all__ = [
     # errors
@@ -59,19 +71,24 @@ __all__ = [
     # analysis
     "BifurcationDiagram",
     "Branch",
+    "Equilibria",
     "Equilibrium",
     "PhaseDiagram",
     "Phenotype",
     "Prediction",
+    "SensitivityResult",
     "Shape",
     "StiffnessResult",
     "Transitions",
     "continuation",
+    "equilibria",
     "equilibrium",
     "opening_margin",
     "phase_diagram",
     "predict",
+    "sensitivity",
     "stiffness_from_load",
+    "sweep",
     "transitions",
     # fit
     "FitResult",

@@ -1,9 +1,9 @@
 """Command line: `antherjax equilibrium | transitions | figures | demo | fit | stiffness |
-animate | phenotype` (`antherjax COMMAND --help`).
+animate | phenotype | sweep | sensitivity` (`antherjax COMMAND --help`).
 
 Errors are one line on stderr and a non-zero exit (set ANTHERJAX_DEBUG=1 for a traceback).
-JAX's persistent compilation cache (`$ANTHERJAX_CACHE`, default `~/.cache/antherjax/jax`)
-makes repeated calls skip compilation.
+JAX's persistent compilation cache (`$ANTHERJAX_CACHE`, default `~/.cache/antherjax/jax`;
+turned on by `import antherjax`, see `antherjax.cache`) makes repeated calls skip compilation.
 """
 
 from __future__ import annotations
@@ -14,21 +14,12 @@ import os
 import sys
 import time
 
+from .analysis.phenotype import MIN_MOUTH
+from .analysis.stiffness import DEFAULT_ANTHER_LENGTH_M
+from .model.constants import LILY_H, LILY_L0, NORMAL_RANGE
+
 PRESETS = ("lily", "mutant", "arabidopsis")
 _PARAM_FIELDS = ("alpha", "beta", "phi", "kappa0", "lambda_minus", "x0", "theta0")
-
-
-def _enable_cache() -> None:
-    import jax
-
-    path = os.environ.get("ANTHERJAX_CACHE", os.path.expanduser("~/.cache/antherjax/jax"))
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError:
-        return  # read-only home: run without the cache rather than fail
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 def _finite_float(text: str) -> float:
@@ -274,6 +265,129 @@ def _cmd_animate(args) -> int:
     return 0
 
 
+def _study(args, kind: str):
+    """The base set, the checked ranges and λ0⁺ of a sweep or sensitivity study."""
+    from .analysis.design import check_hydration, parse_ranges
+
+    base = _params_from(args)
+    ranges = parse_ranges(args.vary, base)
+    lam = check_hydration(f"--quantity {args.quantity}", kind, ranges, args.lambda_plus)
+    return base, ranges, lam
+
+
+def _cmd_sweep(args) -> int:
+    from .analysis import distributed
+    from .analysis.design import check_samples, packed_rows, sample_design
+    from .analysis.sweepfile import (count_rows, header, part_path, read_done, read_sweep,
+                                     sweep_to_csv)
+    from .errors import ParameterError
+
+    # Everything is checked before any work starts.
+    base, ranges, lam = _study(args, args.quantity)
+    check_samples(args.samples, args.design, len(ranges))
+    multi = args.coordinator is not None
+    if args.processes < 1 or (multi and args.processes > 1):
+        raise ParameterError("--processes must be >= 1, and 1 with --coordinator")
+    if multi and args.coordinator != "auto":
+        distributed.parse_coordinator(args.coordinator)
+        P, i = args.num_processes, args.process_id
+        if P is None or i is None or P < 1 or not 0 <= i < P:
+            raise ParameterError("--coordinator HOST:PORT needs --num-processes P >= 1 and "
+                                 f"--process-id in 0..P-1, got {i} of {P}")
+    if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
+        raise ParameterError(f"--out: no such folder for {args.out}")
+    x = sample_design(ranges, args.samples, args.design, args.seed)
+    pmat = packed_rows(base, ranges, x, 1.6 if lam is None else lam)
+    done = read_done(args.out, header(ranges, args.quantity), x)  # a mismatched file fails now
+    common = dict(ranges=ranges, quantity=args.quantity, formulation=base.formulation,
+                  path_kind=args.path, chunk=args.chunk, progress=not args.no_progress)
+    start, process_id = time.perf_counter(), 0
+    try:
+        if args.processes > 1:
+            computed = distributed.sweep_local(args._argv, args.out, args.processes,
+                                               total=x.shape[0], done=done,
+                                               progress=not args.no_progress)
+        elif multi:
+            process_id, P = distributed.initialize(args.coordinator, args.num_processes,
+                                                   args.process_id)
+            computed = sweep_to_csv(args.out, pmat, x, process_id=process_id, num_processes=P,
+                                    barrier=distributed.barrier, **common)["computed"]
+            distributed.shutdown()
+        else:
+            computed = sweep_to_csv(args.out, pmat, x, **common)["computed"]
+    except KeyboardInterrupt:
+        P = args.processes if args.processes > 1 else (args.num_processes or 1)
+        kept = count_rows(args.out) + sum(count_rows(part_path(args.out, i, P))
+                                          for i in range(P) if P > 1)
+        print(f"antherjax: interrupted; {kept} of {x.shape[0]} rows are kept in {args.out}"
+              f"{' and its part files' if P > 1 else ''}: rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    seconds = time.perf_counter() - start
+    if process_id != 0:
+        return 0
+    ok = read_sweep(args.out)["ok"]
+    summary = {"out": args.out, "quantity": args.quantity, "rows": int(ok.size),
+               "computed": int(computed), "failed": int(ok.size - ok.sum()), "seconds": seconds,
+               "seconds_per_set": seconds / computed if computed else None}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        per = f" ({1e3 * seconds / computed:.3g} ms per set)" if computed else ""
+        print(f"{summary['rows']} rows in {args.out}: {computed} computed in {seconds:.1f} s"
+              f"{per}, {summary['failed']} failed")
+    return 0
+
+
+def _cmd_sensitivity(args) -> int:
+    from .analysis.sensitivity import QUANTITIES, require_salib, sensitivity
+
+    from .analysis.design import check_samples
+
+    base, ranges, lam = _study(args, QUANTITIES[args.quantity][0])
+    check_samples(args.samples, "sobol", len(ranges))
+    require_salib()
+    res = sensitivity(base, ranges, args.quantity, samples=args.samples, seed=args.seed,
+                      dgsm_samples=args.dgsm_samples, lambda_plus=lam, path=args.path,
+                      progress=not args.no_progress and not args.json)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        plt.close(res.plot(args.plot))
+    if args.json:
+        print(json.dumps(res.to_dict()))
+        return 0
+    print(f"{'':13s}{'S1':>14s}{'ST':>14s}{'DGSM nu':>11s}{'bound':>8s}{'dQ/dlog x':>11s}")
+    for n in (r.name for r in ranges):
+        print(f"{n:13s}{res.S1[n]:7.3f} ±{res.S1_conf[n]:5.3f}{res.ST[n]:8.3f} ±"
+              f"{res.ST_conf[n]:5.3f}{res.dgsm[n]:11.3g}{res.dgsm_bound[n]:8.3g}"
+              f"{res.elasticity[n]:11.4g}")
+    print(f"{res.evaluations} sets for the Sobol' indices, {res.dgsm_samples} gradients for DGSM,"
+          f" {res.seconds:.1f} s")
+    for line in res.summary():
+        print(line)
+    if args.plot:
+        print(f"plot: {args.plot}")
+    return 0
+
+
+def _add_study_flags(parser, quantities, samples_help):
+    parser.add_argument("--quantity", choices=quantities, required=True)
+    parser.add_argument("--vary", required=True, metavar="NAME=LO:HI[,NAME=LO:HI...]",
+                        help="parameters to vary (alpha beta phi kappa0 lambda_minus x0 theta0 "
+                             "lambda_plus) and their ranges")
+    parser.add_argument("--lambda-plus", type=_finite_float, default=None,
+                        help="hydration of an equilibrium output")
+    parser.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration")
+    parser.add_argument("--samples", type=int, required=True, help=samples_help)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _add_param_flags(parser)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="antherjax", description="Differentiable biomechanics of anther opening."
@@ -311,10 +425,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_st = sub.add_parser("stiffness", help="bending stiffness D* from a weight-lifting load")
     p_st.add_argument("--load", type=_finite_float, required=True, help="newtons")
-    p_st.add_argument("--anther-length", type=_finite_float, default=1e-2, help="metres")
+    p_st.add_argument("--anther-length", type=_finite_float, default=DEFAULT_ANTHER_LENGTH_M,
+                      help="metres")
     p_st.add_argument("--lambda-plus", type=_finite_float, default=None)
-    p_st.add_argument("--L0", type=_finite_float, default=2e-3, help="wall length, metres")
-    p_st.add_argument("--h", type=_finite_float, default=0.05e-3, help="h*, metres")
+    p_st.add_argument("--L0", type=_finite_float, default=LILY_L0, help="wall length, metres")
+    p_st.add_argument("--h", type=_finite_float, default=LILY_H, help="h*, metres")
     _add_param_flags(p_st)
     p_st.set_defaults(func=_cmd_stiffness)
 
@@ -325,9 +440,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="epidermal stiffness factor S (1 = wild type)")
     p_ph.add_argument("--scaled", action="store_true",
                       help="scale the lily preset (beta, phi x S/f) instead of the cell-scale model")
-    p_ph.add_argument("--normal-range", type=_finite_float, nargs=2, default=(1.3, 1.9),
+    p_ph.add_argument("--normal-range", type=_finite_float, nargs=2, default=NORMAL_RANGE,
                       metavar=("DRY", "WET"), help="normal range of lambda_plus")
-    p_ph.add_argument("--min-mouth", type=_finite_float, default=0.25,
+    p_ph.add_argument("--min-mouth", type=_finite_float, default=MIN_MOUTH,
                       help="least x(1)/x0 at the dry end for 'opens'")
     p_ph.add_argument("--json", action="store_true", help="print one JSON object")
     p_ph.set_defaults(func=_cmd_phenotype)
@@ -342,6 +457,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_param_flags(p_an)
     p_an.set_defaults(func=_cmd_animate)
 
+    p_sw = sub.add_parser("sweep", help="one quantity over a design of parameter sets, to CSV")
+    _add_study_flags(p_sw, ("opening", "transitions", "equilibrium"),
+                     "parameter sets (a grid takes the largest k^D <= N)")
+    p_sw.add_argument("--design", choices=("sobol", "random", "grid"), default="sobol")
+    p_sw.add_argument("--out", required=True, help="CSV file (rerun the same command to resume)")
+    p_sw.add_argument("--processes", type=int, default=1,
+                      help="local processes joined by jax.distributed on 127.0.0.1")
+    p_sw.add_argument("--coordinator", default=None, metavar="HOST:PORT|auto",
+                      help="several hosts: process 0's address (auto: SLURM's environment)")
+    p_sw.add_argument("--num-processes", type=int, default=None)
+    p_sw.add_argument("--process-id", type=int, default=None)
+    p_sw.add_argument("--chunk", type=int, default=None, help="rows per jitted batch and write")
+    p_sw.set_defaults(func=_cmd_sweep)
+
+    p_se = sub.add_parser("sensitivity", help="Sobol' indices (SALib) and DGSM of one quantity")
+    _add_study_flags(p_se, ("opening", "snap_through", "fold", "release", "contact_force",
+                            "moment_base", "contact_s", "y_symmetry"),
+                     "Saltelli base points N: N(D+2) parameter sets (a power of 2)")
+    p_se.add_argument("--dgsm-samples", type=int, default=None,
+                      help="base points with exact gradients for DGSM (default N/8, >= 16)")
+    p_se.add_argument("--plot", default=None, help="bar chart of the indices (PNG)")
+    p_se.set_defaults(func=_cmd_sensitivity)
+
     p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
     p_demo.add_argument("--out", default="out")
     p_demo.add_argument("--points", type=int, default=28)
@@ -351,8 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
-    _enable_cache()
+    args._argv = argv  # `sweep --processes` starts copies of this command
     from .errors import AntherError
 
     try:

@@ -1,5 +1,5 @@
 """Phenotype predictions: the paper's Fig. 3 claim, the verdict criterion, gradients, the phase
-diagram and the `antherjax phenotype` command."""
+diagram and the `antherjax phenotype` command (its drawing: tests/plots/test_phase.py)."""
 
 import json
 import math
@@ -12,7 +12,7 @@ import antherjax as aj
 from antherjax.model.cellscale import CellScale
 from antherjax.cli import main
 from antherjax.analysis.phenotype import (
-    Phenotype, classify, opening_margin, phase_diagram, plot_phase_diagram, predict,
+    Phenotype, classify, opening_margin, opening_threshold, phase_diagram, predict,
 )
 
 LILY = aj.AntherParams.lily()
@@ -121,30 +121,30 @@ def test_phase_diagram_categories_and_monotonicity(grid):
     assert d.opening[0, 2] == pytest.approx(float(one.opening), abs=1e-10)
 
 
+def test_every_quantity_uses_the_formulation_of_its_parameters(grid):
+    # The offset formulation opens at 1.4705, not at the thin threshold 1.4003.
+    offset = aj.AntherParams.lily(formulation="offset")
+    tr = aj.transitions(offset)
+    assert float(tr.opening) == pytest.approx(1.4705, abs=5e-5)
+    res = predict(base=offset, full=False)
+    assert res.params.formulation == "offset"
+    assert float(res.opening) == pytest.approx(float(tr.opening), abs=1e-8)
+    assert float(res.margin) == pytest.approx(float(tr.opening) - DRY, abs=1e-8)
+    assert float(opening_threshold(offset)) == pytest.approx(float(tr.opening), abs=1e-8)
+    # The mouth at the dry end is the offset free arc's.
+    mouth = aj.equilibrium(offset, DRY).shape(2).x[-1] / float(offset.x0)
+    assert float(res.mouth) == pytest.approx(float(mouth), abs=1e-8)
+    # The scaled phase diagram keeps the base's formulation: (f, S) = (1, 1) is the base.
+    d = phase_diagram(**grid, base=offset)
+    assert d.opening[1, 3] == pytest.approx(float(tr.opening), abs=1e-8)
+
+
 def test_scaled_phase_diagram_depends_on_S_over_f_only(grid):
     d = phase_diagram(**grid, base=LILY)
     # Points with the same S/f have the same beta and Phi: (f, S) = (0.5, 1) and (1, 2).
     assert d.opening[1, 1] == pytest.approx(d.opening[2, 3], abs=1e-12)
     assert d.opening[1, 1] == pytest.approx(1.2335, abs=5e-5)
     assert d.opening[1, 3] == pytest.approx(1.4003, abs=5e-5)
-
-
-def test_plot_phase_diagram(grid, tmp_path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = tmp_path / "pd.png"
-    fig = plot_phase_diagram(phase_diagram(**grid), out=str(out))
-    ax = fig.axes[0]
-    assert ax.get_xlabel() == "endothecial thickening fraction f"
-    assert ax.get_ylabel() == "epidermal stiffening factor S" and ax.get_yscale() == "log"
-    labels = {t.get_text() for t in ax.get_legend().get_texts()}
-    assert {"fails to open", "partly opens", "opens"} <= labels
-    assert any("wild type" in t.get_text() for t in ax.texts)
-    assert out.stat().st_size > 10_000
-    plt.close(fig)
 
 
 @pytest.mark.parametrize(

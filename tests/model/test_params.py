@@ -2,6 +2,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 import antherjax as aj
@@ -72,3 +73,26 @@ def test_repr_and_replace():
     q = p.replace(phi=10.0, formulation="offset")
     assert float(q.phi) == 10.0 and q.formulation == "offset" and float(p.phi) == 5.0
     assert p.to_vector(1.6).shape == (8,)
+
+
+def test_check_scalar_is_the_one_validator():
+    from antherjax.model.params import check_scalar
+
+    positive = (lambda v: v > 0, "must be > 0")
+    assert float(check_scalar("a", 2, *positive)) == 2.0
+    for value, words in ((-1.5, "a must be > 0, got -1.5"),
+                         (float("nan"), "a must be finite, got nan"),
+                         ("x", "a must be a number, got 'x'"), (None, "a must be a number"),
+                         ([1.0, 2.0], "a must be a number")):
+        with pytest.raises(aj.ParameterError) as info:
+            check_scalar("a", value, *positive)
+        assert words in str(info.value) and "\n" not in str(info.value)
+    # Batched values are checked elementwise and the offending entry is named.
+    with pytest.raises(aj.ParameterError, match=r"a must be > 0, got -2 \(entry 1 of an array"):
+        check_scalar("a", np.array([1.0, -2.0]), *positive, batched=True)
+    # finite=False leaves non-finite values to the predicate.
+    with pytest.raises(aj.ParameterError, match="a must be finite and > 0, got inf"):
+        check_scalar("a", float("inf"), lambda v: math.isfinite(v) and v > 0,
+                     "must be finite and > 0", finite=False)
+    # Traced values pass unchecked.
+    assert float(jax.grad(lambda x: check_scalar("a", x, *positive) * 3.0)(-1.0)) == 3.0

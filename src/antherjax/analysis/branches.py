@@ -28,9 +28,12 @@ from ..model import rod
 
 from ..solvers import shooting
 from ..solvers.implicit import implicit_root
+from ..solvers.numerics import Numerics
+from ..solvers.scan import bracket_root, secant_scan
 
 #: Samples along each branch; enough that every secant step converges for the presets and the
-#: stress-test ranges (tests/test_branches.py).
+#: stress-test ranges (tests/test_stress.py, `make stress`; the branches themselves are checked
+#: in tests/analysis/test_transitions.py and tests/analysis/test_continuation.py).
 N_CASE_II = 16
 N_CASE_I = 12
 #: Free-arc scan in the turning angle ψ of the unloaded wall (see `_lambda_for_turning`).
@@ -108,32 +111,8 @@ def release_residual(u, q, static):
 
 
 def release_kind(p, tip):
-    """The `q` of [`antherjax.branches.release_residual`][]: `p` and the tip flag."""
+    """The `q` of [`antherjax.analysis.branches.release_residual`][]: `p` and the tip flag."""
     return jnp.concatenate([p[: rod.N_PARAMS], jnp.where(tip, 1.0, 0.0)[None]])
-
-
-def _interp_bracket(lams, values, i):
-    """Linear root estimate between samples i-1 and i of `values` (a sign change)."""
-    a, b = values[i - 1], values[i]
-    w = a / jnp.where(a == b, 1.0, a - b)
-    return lams[i - 1] + jnp.clip(w, 0.0, 1.0) * (lams[i] - lams[i - 1])
-
-
-def _continue(fn, static, q_base, coords, start):
-    """Natural-parameter continuation of `fn` in the branch coordinate `coords` (lax.scan)."""
-
-    def step(carry, coord):
-        prev, prevprev, ok_so_far, first = carry
-        guess = jnp.where(first, prev, 2.0 * prev - prevprev)
-        q = jnp.concatenate([q_base, coord[None]])
-        u, _, _, converged = implicit_root(fn, static, guess, q)
-        ok = ok_so_far & (converged > 0)
-        u = jnp.where(ok, u, prev)
-        return (u, prev, ok, jnp.array(False)), (u, ok)
-
-    init = (start, start, jnp.array(True), jnp.array(True))
-    (_, _, ok, _), (us, oks) = jax.lax.scan(step, init, coords)
-    return us, ok
 
 
 def free_arc_events(p, static) -> dict:
@@ -153,12 +132,12 @@ def free_arc_events(p, static) -> dict:
     i_release = jnp.argmax(reopen)
     has_release = jnp.any(reopen)
 
-    guess_open = _interp_bracket(lams, min_x, jnp.maximum(i_open, 1))
+    guess_open = bracket_root(lams, min_x, jnp.maximum(i_open, 1))
     u_open, tip_open, _, ok_open = implicit_root(shooting.opening, static, guess_open[None], p)
     # Re-admissible at high hydration either by the leftmost point of the coiling arc leaving
     # x = 0 inside the wall (the release proper, s_c < 1), or — for wide locules — by the tip
     # curling back across x = 0 (the leftmost point would lie beyond the tip, s_c > 1).
-    guess_rel = _interp_bracket(lams, min_x, jnp.maximum(i_release, 1))
+    guess_rel = bracket_root(lams, min_x, jnp.maximum(i_release, 1))
     u_int, sc_int, _, ok_int = implicit_root(
         release_residual, static, guess_rel[None], release_kind(p, False))
     u_tip, _, _, ok_tip = implicit_root(
@@ -179,67 +158,228 @@ def free_arc_events(p, static) -> dict:
     )
 
 
-def locate(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I) -> ClosedBranches:
+def _case_ii_samples(p, free, static, n_case_ii):
+    """Case II sampled in the tip angle, from the opening (m0 = F = 0) to the tangency 3π/2."""
+    lam_open = jnp.where(free["never_closes"], jnp.inf, free["opening"])
+    tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
+    start = jnp.stack([0.0, 0.0, lam_open])
+    ii, ok_ii = secant_scan(shooting.case_ii_at_tip_angle, static, p, tip_angles, start)
+    return tip_angles, ii, ok_ii
+
+
+def _case_i_samples(p, free, static, n_case_i, tangency):
+    """Case I sampled in the contact point, from the tangency (s_c = 1) towards the release."""
+    lam_release, sc_release = free["release"], free["release_contact"]
+    sc_end = jnp.where(jnp.isfinite(lam_release), sc_release, 0.5)
+    contacts = jnp.linspace(1.0, jnp.clip(sc_end, 0.05, 1.0), n_case_i)
+    # Stop just short of the release itself, where F = 0 and the branch ends.
+    contacts = contacts.at[-1].set(contacts[-2] + 0.98 * (contacts[-1] - contacts[-2]))
+    i_rows, ok_i = secant_scan(shooting.case_i_at_contact, static, p, contacts, tangency)
+    return contacts, i_rows, ok_i
+
+
+def fold_estimate(tip_angles, case_ii, k):
+    """The fold (m0, F, λ0⁺) interpolated from the samples k−1, k, k+1 of case II.
+
+    λ0⁺ along the branch is a smooth function of the tip angle with a maximum at the fold; the
+    parabola through three samples locates it, and (m0, F) follow by the same quadratic
+    (Lagrange) interpolation. A start for the augmented fold solve, not the fold itself.
+    """
+    n = tip_angles.shape[0]
+    k = jnp.clip(k, 1, n - 2)
+    x = jax.lax.dynamic_slice(tip_angles, (k - 1,), (3,))
+    rows = jax.lax.dynamic_slice(case_ii, (k - 1, 0), (3, 3))
+    x0, x1, x2 = x[0], x[1], x[2]
+    y0, y1, y2 = rows[0, 2], rows[1, 2], rows[2, 2]
+    # Vertex of the parabola through (x_i, y_i).
+    num = (x1 - x0) ** 2 * (y1 - y2) - (x1 - x2) ** 2 * (y1 - y0)
+    den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0)
+    xs = x1 - 0.5 * num / jnp.where(den == 0.0, 1.0, den)
+    xs = jnp.where(den == 0.0, x1, jnp.clip(xs, x0, x2))
+    weights = jnp.stack([
+        (xs - x1) * (xs - x2) / ((x0 - x1) * (x0 - x2)),
+        (xs - x0) * (xs - x2) / ((x1 - x0) * (x1 - x2)),
+        (xs - x0) * (xs - x1) / ((x2 - x0) * (x2 - x1)),
+    ])
+    return weights @ rows
+
+
+def _first_maximum(lam_ii):
+    """Index of the first local maximum of λ0⁺ along case II (the last index if none)."""
+    n = lam_ii.shape[0]
+    rising = jnp.diff(lam_ii) > 0
+    k = jnp.where(jnp.all(rising), n - 1, jnp.argmin(rising))
+    return k, k < n - 1
+
+
+def locate(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I, *,
+           guesses: Numerics | None = None, refine: bool = True) -> ClosedBranches:
     """Locate the opening, release, the case II and case I branches and the fold.
+
+    The branch samples are Newton solves at the numerics `guesses` (default: those of
+    `static`); the case boundaries that are not closed forms — the tangency (snap-through) and
+    the fold — are then refined with the numerics of `static`, from the samples. Samples are
+    starting guesses; boundaries decide cases, so only they need full accuracy.
 
     **Arguments:**
 
     - `p`: packed parameters (its λ0⁺ entry is ignored).
     - `static`: `(formulation, numerics)`.
+    - `n_case_ii`, `n_case_i`: samples along each branch.
+    - `guesses`: cheaper numerics for the samples (e.g. `GUESS_NUMERICS`).
+    - `refine`: refine the tangency and the fold (False leaves the tangency at the guess
+      numerics and the fold at its estimate from the samples, for a caller that refines them
+      itself, as [`antherjax.transitions`][] does).
 
-    **Returns:** a [`antherjax.branches.ClosedBranches`][]; `ok` is False and `reason` says
-    why when the family could not be traced.
+    **Returns:** a [`antherjax.analysis.branches.ClosedBranches`][]; `ok` is False and
+    `reason` says why when the family could not be traced.
     """
     p = jax.lax.stop_gradient(p)
+    formulation = static[0]
+    sample_static = static if guesses is None else (formulation, guesses)
     free = free_arc_events(p, static)
-    # A wall that never reaches the symmetry line is open at every hydration.
-    lam_open = jnp.where(free["never_closes"], jnp.inf, free["opening"])
-    theta_open = free["opening_tip_angle"]
-    lam_release, sc_release = free["release"], free["release_contact"]
-    never_closes, closed_at_start = free["never_closes"], free["closed_at_start"]
-    tip_first, ok_open = free["tip_first"], free["ok_open"]
+    tip_angles, ii, ok_ii = _case_ii_samples(p, free, sample_static, n_case_ii)
+    if guesses is not None and refine:
+        # The last sample is the tangency: refine it at full accuracy.
+        q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
+        u_tan, _, _, ok_tan = implicit_root(shooting.case_ii_at_tip_angle, static, ii[-1], q_tan)
+        ii = ii.at[-1].set(jnp.where(ok_tan > 0, u_tan, ii[-1]))
+        ok_ii = ok_ii & (ok_tan > 0)
+    contacts, i_rows, ok_i = _case_i_samples(p, free, sample_static, n_case_i, ii[-1])
+    k_fold, has_fold = _first_maximum(ii[:, 2])
+    start = jnp.where(has_fold, fold_estimate(tip_angles, ii, k_fold), ii[k_fold])
+    if refine:
+        u_fold, _, _, ok_fold = implicit_root(shooting.case_ii_fold, static, start, p)
+        fold = jnp.where(has_fold & (ok_fold > 0), u_fold, ii[k_fold])
+    else:
+        fold, ok_fold = start, jnp.ones(())
+    return _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
+                     has_fold, ok_fold)
 
-    # 2. Case II: tip angle from the opening (exact: m0 = F = 0) to the tangency 3π/2.
-    tip_angles = jnp.linspace(theta_open, shooting.THREE_HALVES_PI, n_case_ii)
-    start = jnp.stack([0.0, 0.0, lam_open])
-    ii, ok_ii = _continue(shooting.case_ii_at_tip_angle, static, p, tip_angles, start)
 
-    # 3. Case I: contact point from the tangency (s_c = 1) towards the release point.
-    sc_end = jnp.where(jnp.isfinite(lam_release), sc_release, 0.5)
-    contacts = jnp.linspace(1.0, jnp.clip(sc_end, 0.05, 1.0), n_case_i)
-    # Stop just short of the release itself, where F = 0 and the branch ends.
-    contacts = contacts.at[-1].set(contacts[-2] + 0.98 * (contacts[-1] - contacts[-2]))
-    i_rows, ok_i = _continue(shooting.case_i_at_contact, static, p, contacts, ii[-1])
-
-    # 4. Fold: first local maximum of λ0⁺ along case II, refined by the augmented system.
-    lam_ii = ii[:, 2]
-    rising = jnp.diff(lam_ii) > 0
-    k_fold = jnp.where(jnp.all(rising), n_case_ii - 1, jnp.argmin(rising))
-    interior = k_fold < n_case_ii - 1
-    u_fold, _, _, ok_fold = implicit_root(shooting.case_ii_fold, static, ii[k_fold], p)
-    fold = jnp.where(interior & (ok_fold > 0), u_fold, ii[k_fold])
-
+def _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold, has_fold,
+              ok_fold) -> ClosedBranches:
+    never_closes = free["never_closes"]
     reason = jnp.select(
-        [never_closes, closed_at_start, ~tip_first | (ok_open == 0), ~ok_ii, ~ok_i,
-         interior & (ok_fold == 0)],
+        [never_closes, free["closed_at_start"], ~free["tip_first"] | (free["ok_open"] == 0),
+         ~ok_ii, ~ok_i, has_fold & (ok_fold == 0)],
         [1, 2, 3, 4, 5, 6],
         0,
     )
     return ClosedBranches(
-        opening=lam_open,
-        opening_tip_angle=theta_open,
-        release=lam_release,
-        release_contact=sc_release,
+        opening=jnp.where(never_closes, jnp.inf, free["opening"]),
+        opening_tip_angle=free["opening_tip_angle"],
+        release=free["release"],
+        release_contact=free["release_contact"],
         tip_angle=tip_angles,
         case_ii=ii,
         contact=contacts,
         case_i=i_rows,
         fold_index=k_fold,
         fold=fold,
-        has_fold=interior,
+        has_fold=has_fold,
         always_open=never_closes,
         ok=reason == 0,
         reason=reason,
+    )
+
+
+#: How close λ0⁺ may come to a boundary located at the guess numerics before that boundary is
+#: refined at full accuracy (the guess numerics locate it to ~1e-7; see `locate_near`).
+BOUNDARY_MARGIN = 1e-4
+
+
+def _every_other(b: ClosedBranches) -> ClosedBranches:
+    """The samples of a scan at half the step, on the grid of the coarse scan."""
+    return eqx.tree_at(
+        lambda c: (c.tip_angle, c.case_ii, c.contact, c.case_i, c.fold_index),
+        b,
+        (b.tip_angle[::2], b.case_ii[::2], b.contact[::2], b.case_i[::2], b.fold_index // 2),
+    )
+
+
+def select_case(branches: ClosedBranches, lam_plus, path: str):
+    """Case code (1, 2, 3) reached along `path` at λ0⁺ (see [`antherjax.analysis.equilibrium`][]).
+
+    Open when the free arc is admissible: below the opening, or above the release (which for
+    wide locules can come before the snap-through: the closed family then ends there).
+    Otherwise case II up to the snap-through on dehydration, up to the fold on rehydration.
+    """
+    snap_through = branches.case_ii[-1, 2]
+    upper_ii = snap_through if path == "dehydration" else branches.fold[2]
+    open_ = (lam_plus <= branches.opening) | (lam_plus > branches.release)
+    return jnp.where(open_, 3, jnp.where(lam_plus <= upper_ii, 2, 1))
+
+
+def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: int = 7, *,
+                guesses: Numerics) -> ClosedBranches:
+    r"""What one equilibrium at λ0⁺ along `path` needs of the closed family, and no more.
+
+    The opening and the release are closed forms. Case II is sampled at `n_case_ii` tip angles
+    with the cheap numerics `guesses`; its last sample is the tangency (snap-through), whose
+    λ0⁺ is then known to about the guess tolerance. Only when λ0⁺ lies within
+    `BOUNDARY_MARGIN` of it is the tangency refined at full accuracy. On rehydration the fold
+    decides: every sample has λ0⁺ ≤ the fold, so a λ0⁺ at or below the largest sample is on the
+    stable case II segment for sure, and only above it is the fold refined. Case I is sampled
+    only if λ0⁺ selects it. If the coarse scan fails anywhere (large steps near a difficult
+    wall), the full [`antherjax.analysis.branches.locate`][] is run instead, so no case is
+    chosen on a failed scan.
+
+    Under `jax.vmap` the conditionals become selects and every branch is computed: use
+    `jax.lax.map` for batches.
+
+    **Returns:** a [`antherjax.analysis.branches.ClosedBranches`][] whose case boundaries are
+    exact where λ0⁺ needs them and whose samples are guesses.
+    """
+    p = jax.lax.stop_gradient(p)
+    lam_plus = jax.lax.stop_gradient(lam_plus)
+    formulation = static[0]
+    coarse = (formulation, guesses)
+    free = free_arc_events(p, static)
+    tip_angles, ii, ok_ii = _case_ii_samples(p, free, coarse, n_case_ii)
+    q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
+
+    def refine_tangency(row):
+        u, _, _, ok = implicit_root(shooting.case_ii_at_tip_angle, static, row, q_tan)
+        return jnp.where(ok > 0, u, jnp.full_like(u, jnp.nan))
+
+    near_snap = jnp.abs(lam_plus - ii[-1, 2]) < BOUNDARY_MARGIN
+    ii = ii.at[-1].set(jax.lax.cond(near_snap, refine_tangency, lambda r: r, ii[-1]))
+    ok_ii = ok_ii & jnp.all(jnp.isfinite(ii[-1]))
+
+    k_fold, has_fold = _first_maximum(ii[:, 2])
+    estimate = jnp.where(has_fold, fold_estimate(tip_angles, ii, k_fold), ii[k_fold])
+    # Below the largest sample the wall is on the stable segment whatever the exact fold is.
+    estimate = estimate.at[2].set(jnp.maximum(estimate[2], ii[k_fold, 2]))
+    need_fold = (path == "rehydration") & has_fold & (lam_plus > ii[k_fold, 2])
+
+    def refine_fold(start):
+        u, _, _, ok = implicit_root(shooting.case_ii_fold, static, start, p)
+        return u, ok
+
+    fold, ok_fold = jax.lax.cond(need_fold, refine_fold, lambda s: (s, jnp.ones(())), estimate)
+    fold = jnp.where(ok_fold > 0, fold, estimate)
+
+    coarse_branches = _assemble(free, tip_angles, ii, ok_ii,
+                                jnp.ones(n_case_i), jnp.tile(ii[-1], (n_case_i, 1)),
+                                jnp.array(True), k_fold, fold, has_fold, ok_fold)
+    case = select_case(coarse_branches, lam_plus, path)
+
+    def with_case_i(b):
+        contacts, i_rows, ok_i = _case_i_samples(p, free, coarse, n_case_i, ii[-1])
+        return _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
+                         has_fold, ok_fold)
+
+    located = jax.lax.cond(case == 1, with_case_i, lambda b: b, coarse_branches)
+    # Past the opening and the release nothing of the closed family is needed.
+    closed = (lam_plus > located.opening) & (lam_plus <= located.release)
+    failed = closed & ~located.ok & ~free["never_closes"]
+    # The fallback scans at half the step, as robust as `locate`'s default sampling.
+    return jax.lax.cond(
+        failed,
+        lambda: _every_other(locate(p, static, 2 * n_case_ii - 1, 2 * n_case_i - 1,
+                                    guesses=guesses)),
+        lambda: located,
     )
 
 

@@ -104,7 +104,7 @@ class BifurcationDiagram(eqx.Module):
     """All equilibria of one parameter set over a λ0⁺ range (Fig. 2b).
 
     **Fields:** `params`, `lambda_range` (high, low), `transitions` (exact events), and
-    `branches`, a dict {"I", "II", "III"} of [`antherjax.continuation.Branch`][]. The
+    `branches`, a dict {"I", "II", "III"} of [`antherjax.Branch`][]. The
     `events` property gives (λ0⁺, y_symmetry) of the opening, snap-through, fold and release.
     """
 
@@ -132,7 +132,7 @@ class BifurcationDiagram(eqx.Module):
     def dehydration_path(self):
         """(λ0⁺, y_symmetry, case) along dehydration from the top of the range: I, snap to
         stable II, open to III. Returns a list of (lam array, y array, case) segments."""
-        hi, lo = self.lambda_range
+        hi = self.lambda_range[0]
         tr = self.transitions
         snap, opening = float(tr.snap_through), float(tr.opening)
         segs = []
@@ -152,7 +152,7 @@ class BifurcationDiagram(eqx.Module):
 
     def rehydration_path(self):
         """Segments along rehydration of an open wall: III, stable II up to the fold, jump to I."""
-        hi, lo = self.lambda_range
+        hi = self.lambda_range[0]
         fold, opening = float(self.transitions.fold), float(self.transitions.opening)
         segs = []
         b3 = self.branches["III"]
@@ -187,13 +187,11 @@ def _arclength(case, z0, t0, p, static, *, stop, h0, h_max, h_min, progress, lab
     """Follow one branch; `stop(z, end)` ends it. Returns lists of z, end states, dets."""
     zs, ends, dets = [np.asarray(z0)], [None], [None]
     z, t, h = jnp.asarray(z0), jnp.asarray(t0), h0
-    n_fail = 0
     while True:
         z_new, t_new, end, det, ok, iters = _correct(z + h * t, t, p, case, static)
         if not bool(ok) or float(t_new @ t) < 0.5:
             # Too long a step: the corrector failed or jumped to another part of the curve.
             h *= 0.5
-            n_fail += 1
             if h < h_min:
                 raise ConvergenceError(
                     f"continuation of case {case} stalled at lambda_plus="
@@ -217,7 +215,7 @@ def _free_arcs(p, lams, formulation):
     def tip(lam):
         return rod.free_arc_tip(p.at[rod.LAMBDA_PLUS].set(lam), formulation)
 
-    x, y, theta = jax.vmap(tip)(lams)
+    _, y, _ = jax.vmap(tip)(lams)
     return y
 
 
@@ -255,7 +253,7 @@ def continuation(
     - `n_open`: points on the case III (closed-form) branch.
     - `numerics`: solver settings; `progress`: report progress on stderr.
 
-    **Returns:** a [`antherjax.continuation.BifurcationDiagram`][].
+    **Returns:** a [`antherjax.BifurcationDiagram`][].
     """
     hi, lo = float(max(lambda_range)), float(min(lambda_range))
     if not (lo > 0 and np.isfinite(hi)):

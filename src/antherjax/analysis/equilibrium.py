@@ -2,7 +2,8 @@ r"""Equilibria of the anther wall at one hydration λ0⁺ (MODEL.md §3).
 
 Which configuration a wall is in depends on its history when several coexist (the hysteresis
 window between the snap-through and the fold). The closed family is located first
-([`antherjax.branches.locate`][]), which fixes the case boundaries:
+([`antherjax.analysis.branches.locate_near`][] locates only what the requested λ0⁺ needs),
+which fixes the case boundaries:
 
 | path | case III | case II (stable) | case I | case III (coiled) |
 |---|---|---|---|---|
@@ -28,11 +29,14 @@ from jaxtyping import Array, ArrayLike, Bool, Float, Int
 from ..model import rod
 
 from ..solvers import shooting
-from .branches import REASONS, ClosedBranches, case_i_guess, locate, stable_case_ii_guess
+from .family import closed_family
+from .branches import (
+    REASONS, ClosedBranches, case_i_guess, locate_near, select_case, stable_case_ii_guess,
+)
 from ..errors import ConvergenceError, ParameterError
 from ..solvers.implicit import implicit_root
-from ..solvers.numerics import DEFAULT, Numerics, integrate
-from ..model.params import AntherParams, _is_concrete
+from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
+from ..model.params import AntherParams, check_scalar, is_concrete
 
 Path = Literal["dehydration", "rehydration"]
 CASES = {1: "I", 2: "II", 3: "III"}
@@ -155,16 +159,6 @@ def _case_i(p, branches, static):
     return u[0], u[1], u[2], end, conv
 
 
-def select_case(branches: ClosedBranches, lam_plus, path: str):
-    """Case code (1, 2, 3) reached along `path` at λ0⁺ (see the module docstring's table)."""
-    snap_through = branches.case_ii[-1, 2]
-    upper_ii = snap_through if path == "dehydration" else branches.fold[2]
-    # Open when the free arc is admissible: below the opening, or above the release (which for
-    # wide locules can come before the snap-through: the closed family then ends there).
-    open_ = (lam_plus <= branches.opening) | (lam_plus > branches.release)
-    return jnp.where(open_, 3, jnp.where(lam_plus <= upper_ii, 2, 1))
-
-
 def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Numerics):
     """The equilibrium of the packed parameter vector `p` (traceable; vmappable for sweeps).
 
@@ -174,7 +168,7 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
     static = (formulation, numerics)
     lam_plus = p[rod.LAMBDA_PLUS]
     if branches is None:
-        branches = locate(p, static)
+        branches = locate_near(p, static, lam_plus, path, guesses=GUESS_NUMERICS)
     case = select_case(branches, lam_plus, path)
     m0, force, sc, tip, conv = jax.lax.switch(
         case - 1,
@@ -210,13 +204,8 @@ _solve = functools.partial(jax.jit, static_argnums=(2, 3, 4))(equilibrium_of_vec
 
 
 def _check_lambda_plus(lambda_plus):
-    if _is_concrete(lambda_plus):
-        try:
-            v = float(lambda_plus)
-        except (TypeError, ValueError):
-            raise ParameterError(f"lambda_plus must be a number, got {lambda_plus!r}") from None
-        if not math.isfinite(v) or v <= 0:
-            raise ParameterError(f"lambda_plus must be finite and > 0, got {v}")
+    check_scalar("lambda_plus", lambda_plus, lambda v: math.isfinite(v) and v > 0,
+                 "must be finite and > 0", finite=False)
 
 
 def _branches_of(transitions):
@@ -249,8 +238,12 @@ def equilibrium(
     - `path`: `"dehydration"` (from full hydration: I → snap → II → III) or `"rehydration"`
       (from open: III → II up to the fold → I). They differ only in the hysteresis window.
     - `transitions`: optionally the [`antherjax.Transitions`][] (or branches) of the *same*
-      `params`, to skip locating the closed branches — much faster for many λ0⁺.
-    - `numerics`: solver settings ([`antherjax.numerics.Numerics`][]).
+      `params`, to skip locating the closed branches. Without it, the first call for a
+      parameter set locates only what its λ0⁺ needs (the tangency or the fold only when λ0⁺
+      lies near one, the case I samples only in case I); later calls with the same
+      (concrete) parameters reuse the family located once and cached
+      ([`antherjax.analysis.family.closed_family`][]), so a λ0⁺ sweep pays for it once.
+    - `numerics`: solver settings ([`antherjax.Numerics`][]).
     - `throw`: raise [`antherjax.ConvergenceError`][] on failure (default). With
       `throw=False` the failure is reported in `result` instead.
 
@@ -260,10 +253,15 @@ def equilibrium(
         raise ParameterError(f"path must be 'dehydration' or 'rehydration', got {path!r}")
     _check_lambda_plus(lambda_plus)
     p = params.to_vector(lambda_plus)
-    fields, reason = _solve(p, _branches_of(transitions), params.formulation, path, numerics)
+    branches = _branches_of(transitions)
+    if branches is None:
+        # A parameter set met before has its closed family cached; a new one gets only what
+        # this λ0⁺ needs (located inside the compiled solve).
+        branches = closed_family(params, numerics)
+    fields, reason = _solve(p, branches, params.formulation, path, numerics)
     eq = Equilibrium(params=params, numerics=numerics, **fields)
     if throw:
-        if _is_concrete(eq.result):
+        if is_concrete(eq.result):
             code = int(eq.result)
             if code != 0:
                 detail = RESULTS[code]
@@ -278,50 +276,25 @@ def equilibrium(
 
 
 # ---------------------------------------------------------------------------- shapes
-def _head(eq: Equilibrium, taus):
-    """Loaded part of the wall (case I: s ∈ [0, s_c]; case II: the whole wall) at τ = s/s_c."""
+@eqx.filter_jit
+def shape_at(eq: Equilibrium, s) -> Shape:
+    """The wall of `eq` at the reference arc lengths `s` (an array in [0, 1]), built by
+    [`antherjax.solvers.shooting.wall`][] (the construction the fits use too)."""
+    formulation = eq.params.formulation
     p = eq.params.to_vector(eq.lambda_plus)
-    state0 = shooting.initial_state(p, eq.moment_base)
-    scale = jnp.where(eq.case_code == 1, eq.contact_s, 1.0)
-    ys, _, _ = integrate(
-        state0, p, eq.contact_force, jnp.zeros(()), scale,
-        formulation=eq.params.formulation, numerics=eq.numerics, ts=taus,
+    w = shooting.wall(
+        p, eq.case_code, eq.moment_base, eq.contact_force, eq.contact_s, eq.tip, s,
+        formulation=formulation, numerics=eq.numerics,
         # Both forward and reverse differentiation of the shape are supported.
         adjoint=diffrax.DirectAdjoint(),
     )
-    return ys
-
-
-@eqx.filter_jit
-def _shape_jit(eq: Equilibrium, s):
-    formulation = eq.params.formulation
-    p = eq.params.to_vector(eq.lambda_plus)
-    lam_f, dtheta_f = rod.free_state(p, formulation)
-    case = eq.case_code
-    sc = jnp.where(case == 1, eq.contact_s, 1.0)
-    taus = jnp.clip(s / sc, 0.0, 1.0)
-    head = jax.lax.cond(
-        case == 3, lambda: jnp.zeros((s.shape[0], 4)), lambda: _head(eq, taus)
-    )
-    # Unloaded parts (case III: all; case I: beyond s_c) are arcs in closed form.
-    start = jnp.where(
-        case == 3,
-        jnp.stack([p[rod.X0], 0.0, rod.clamp_angle(p)]),
-        eq.tip[:3],
-    )
-    s_from = jnp.where(case == 3, s, jnp.maximum(s - sc, 0.0))
-    ax, ay, at = rod.arc(start[0], start[1], start[2], lam_f, dtheta_f, s_from)
-    free = (case == 3) | (s > sc)
-    x = jnp.where(free, ax, head[:, 0])
-    y = jnp.where(free, ay, head[:, 1])
-    theta = jnp.where(free, at, head[:, 2])
-    moment = jnp.where(free, 0.0, head[:, 3])
-    tension = jnp.where(free, 0.0, eq.contact_force * jnp.cos(theta))
-    stretch, _ = rod.closure(p, tension, moment, formulation)
-    return Shape(s=s, x=x, y=y, theta=theta, moment=moment, stretch=stretch, tension=tension)
+    tension = jnp.where(w.free, 0.0, eq.contact_force * jnp.cos(w.theta))
+    stretch, _ = rod.closure(p, tension, w.moment, formulation)
+    return Shape(s=s, x=w.x, y=w.y, theta=w.theta, moment=w.moment, stretch=stretch,
+                 tension=tension)
 
 
 def _shape(eq: Equilibrium, n: int) -> Shape:
     if n < 2:
         raise ParameterError(f"shape needs n >= 2 points, got {n}")
-    return _shape_jit(eq, jnp.linspace(0.0, 1.0, n))
+    return shape_at(eq, jnp.linspace(0.0, 1.0, n))

@@ -34,10 +34,12 @@ $\lambda_{\rm open} - \lambda_{\rm dry}$ (λ0⁺ units; $+\infty$ if the wall ne
 - **opens**: otherwise (including a wall open throughout the normal range,
   $\lambda_{\rm open} > \lambda_{\rm wet}$, flagged by `closed_when_wet = False`).
 
-The opening threshold is closed-form (arcs only, [`antherjax.branches.free_arc_events`][]) and
-implicitly differentiated, so [`antherjax.phenotype.opening_margin`][] is cheap under
-`jax.grad` and [`antherjax.phenotype.phase_diagram`][] evaluates a whole (f, S) grid in one
-vectorised call.
+The opening threshold is closed-form (arcs only, [`antherjax.analysis.branches.free_arc_events`][]) and
+implicitly differentiated, so [`antherjax.opening_margin`][] is cheap under
+`jax.grad` and [`antherjax.phase_diagram`][] evaluates a whole (f, S) grid in one
+vectorised call. Every quantity is computed in the formulation (thin or offset) of the
+parameters it is evaluated for. The map of verdicts is drawn by
+[`antherjax.plots.phase.plot_phase_diagram`][] (or `PhaseDiagram.plot()`).
 """
 
 from __future__ import annotations
@@ -53,30 +55,17 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..model import rod
-from .branches import free_arc_events
-from ..model.cellscale import CellScale
 from ..errors import ConvergenceError, ParameterError
+from ..model import rod
+from ..model.cellscale import CellScale
 from ..model.constants import NORMAL_RANGE
+from ..model.params import FIELDS, AntherParams, Formulation, check_scalar, is_concrete
 from ..solvers.numerics import DEFAULT
-from ..model.params import FIELDS, AntherParams, _is_concrete
+from .branches import free_arc_events
 
 VERDICTS = ("fails to open", "partly opens", "opens")
 #: Default least mouth half-width x(1)/x0 at the dry end for "opens" (see module docstring).
 MIN_MOUTH = 0.25
-_STATIC = ("thin", DEFAULT)
-
-
-def _check(name, value, ok, message):
-    if _is_concrete(value):
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ParameterError(f"{name} must be a number, got {value!r}") from None
-        if not math.isfinite(v):
-            raise ParameterError(f"{name} must be finite, got {v}")
-        if not ok(v):
-            raise ParameterError(f"{name} {message}, got {v:g}")
 
 
 def _check_range(normal_range, min_mouth):
@@ -86,7 +75,7 @@ def _check_range(normal_range, min_mouth):
         raise ParameterError(f"normal_range must be two numbers, got {normal_range!r}") from None
     if not (math.isfinite(dry) and math.isfinite(wet) and 0 < dry < wet):
         raise ParameterError(f"normal_range must satisfy 0 < dry < wet, got {normal_range!r}")
-    _check("min_mouth", min_mouth, lambda v: v >= 0, "must be >= 0")
+    check_scalar("min_mouth", min_mouth, lambda v: v >= 0, "must be >= 0")
     return dry, wet
 
 
@@ -106,12 +95,13 @@ class Phenotype(eqx.Module):
 
     def __init__(self, name: str = "wild type", thickening: ArrayLike = 1.0,
                  epidermal_stiffening: ArrayLike = 1.0):
-        _check("thickening", thickening, lambda v: v >= 0, "must be >= 0")
-        _check("epidermal_stiffening", epidermal_stiffening, lambda v: v > 0, "must be > 0")
+        thickening = check_scalar("thickening", thickening, lambda v: v >= 0, "must be >= 0")
+        epidermal_stiffening = check_scalar("epidermal_stiffening", epidermal_stiffening,
+                                            lambda v: v > 0, "must be > 0")
         self.name = str(name)
-        self.thickening = np.float64(thickening) if _is_concrete(thickening) else thickening
+        self.thickening = np.float64(thickening) if is_concrete(thickening) else thickening
         self.epidermal_stiffening = (np.float64(epidermal_stiffening)
-                                     if _is_concrete(epidermal_stiffening) else epidermal_stiffening)
+                                     if is_concrete(epidermal_stiffening) else epidermal_stiffening)
 
     @classmethod
     def wild_type(cls) -> "Phenotype":
@@ -137,15 +127,15 @@ class Phenotype(eqx.Module):
 
     def scale(self, base: AntherParams) -> AntherParams:
         r"""Scaled route: $\alpha$ kept, $\beta \to \beta S/f$, $\Phi \to \Phi S/f$ (needs f > 0)."""
-        _check("thickening", self.thickening, lambda v: v > 0,
+        check_scalar("thickening", self.thickening, lambda v: v > 0,
                "must be > 0 when scaling dimensionless parameters (the endothecium is all thickening)")
         factor = self.epidermal_stiffening / self.thickening
         return base.replace(beta=base.beta * factor, phi=base.phi * factor)
 
     def to_params(self, cell: CellScale | None = None, *, base: AntherParams | None = None,
-                  formulation="thin") -> AntherParams:
-        """Dimensionless parameters: cell-scale route (default `CellScale.lily()`), or the scaled
-        route when `base` is given."""
+                  formulation: Formulation = "thin") -> AntherParams:
+        """Dimensionless parameters: cell-scale route (default `CellScale.lily()`, in
+        `formulation`), or the scaled route when `base` is given (in `base.formulation`)."""
         if base is not None:
             if cell is not None:
                 raise ParameterError("give either cell or base, not both")
@@ -162,31 +152,34 @@ class Phenotype(eqx.Module):
 
 
 # ----------------------------------------------------------------------------- closed form
-def _opening_of_vector(p, dry):
-    """Opening threshold, whether the wall ever closes, success, and the mouth at `dry`."""
-    ev = free_arc_events(p, _STATIC)
+def _opening_of_vector(p, dry, formulation: Formulation):
+    """Opening threshold, whether the wall ever closes, success, and the mouth at `dry`, all
+    in the parameters' own `formulation` (thin or offset)."""
+    ev = free_arc_events(p, (formulation, DEFAULT))
     never = ev["never_closes"]
     ok = never | ((ev["ok_open"] > 0) & ev["tip_first"])
     opening = jnp.where(never, jnp.inf, jnp.where(ok, ev["opening"], jnp.nan))
-    tip = rod.free_arc_tip(p.at[rod.LAMBDA_PLUS].set(dry))
+    tip = rod.free_arc_tip(p.at[rod.LAMBDA_PLUS].set(dry), formulation)
     return opening, never, ok, tip[0] / p[rod.X0]
 
 
-_opening_jit = jax.jit(_opening_of_vector)
+_opening_jit = jax.jit(_opening_of_vector, static_argnums=(2,))
 
 
-@functools.partial(jax.jit, static_argnums=(2,))
-def _opening_batch(pmat, dry, batch_size):
-    return jax.lax.map(lambda p: _opening_of_vector(p, dry), pmat, batch_size=batch_size)
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _opening_batch(pmat, dry, batch_size, formulation):
+    return jax.lax.map(lambda p: _opening_of_vector(p, dry, formulation), pmat,
+                       batch_size=batch_size)
 
 
 def opening_threshold(params: AntherParams):
-    r"""Opening hydration λ0⁺ (II → III) in closed form; differentiable (`jax.grad` works).
+    r"""Opening hydration λ0⁺ (II → III) in closed form, in `params.formulation`;
+    differentiable (`jax.grad` works).
 
     **Returns:** the threshold ($+\infty$ if the wall never reaches the symmetry line, NaN if
     it first touches away from its tip, so that no opening threshold exists).
     """
-    return _opening_jit(params.to_vector(0.0), 1.0)[0]
+    return _opening_jit(params.to_vector(0.0), 1.0, params.formulation)[0]
 
 
 def classify(opening, mouth, normal_range=NORMAL_RANGE, min_mouth: float = MIN_MOUTH):
@@ -270,12 +263,12 @@ def predict(
     - `full`: also locate snap-through, fold and release ([`antherjax.transitions`][]; the
       first call compiles for about 10 s); the verdict needs only the closed-form opening.
 
-    **Returns:** a [`antherjax.phenotype.Prediction`][].
+    **Returns:** a [`antherjax.Prediction`][].
     """
     phenotype = Phenotype.wild_type() if phenotype is None else phenotype
     dry, wet = _check_range(normal_range, min_mouth)
     params = phenotype.to_params(cell, base=base)
-    opening, never, ok, mouth = _opening_jit(params.to_vector(0.0), dry)
+    opening, never, ok, mouth = _opening_jit(params.to_vector(0.0), dry, params.formulation)
     if not bool(ok):
         raise ConvergenceError("the wall first touches the symmetry line away from its tip: "
                                "no opening threshold (no case II branch)")
@@ -333,6 +326,13 @@ class PhaseDiagram(NamedTuple):
         c = int(self.code[i_s, i_f])
         return VERDICTS[c] if c >= 0 else "undetermined"
 
+    def plot(self, ax=None, **kwargs):
+        """The map of verdicts ([`antherjax.plots.phase.plot_phase_diagram`][]); returns the
+        matplotlib Figure."""
+        from ..plots.phase import plot_phase_diagram
+
+        return plot_phase_diagram(self, ax=ax, **kwargs)
+
 
 def _grid_params(f, s, cell, base):
     if base is not None:
@@ -378,7 +378,7 @@ def phase_diagram(
     equilibrium solves). Default grid: f ∈ [0.05, 1.5] (146 values), S ∈ [0.25, 8]
     (log-spaced, 121 values); the cell-scale route unless `base` is given.
 
-    **Returns:** a [`antherjax.phenotype.PhaseDiagram`][].
+    **Returns:** a [`antherjax.PhaseDiagram`][].
     """
     dry, _ = _check_range(normal_range, min_mouth)
     f_values = np.linspace(0.05, 1.5, 146) if f_values is None else np.asarray(f_values, float)
@@ -394,80 +394,10 @@ def phase_diagram(
     params = _grid_params(F.ravel(), S.ravel(), cell, base)
     cols = [np.broadcast_to(np.asarray(getattr(params, n), float), F.size) for n in FIELDS]
     pmat = np.stack(cols + [np.zeros(F.size)], axis=1)
-    opening, _, _, mouth = _opening_batch(pmat, dry, min(batch_size, F.size))
+    opening, _, _, mouth = _opening_batch(pmat, dry, min(batch_size, F.size), params.formulation)
     opening = np.asarray(opening).reshape(F.shape)
     mouth = np.asarray(mouth).reshape(F.shape)
     code = classify(opening, mouth, normal_range, min_mouth)
     return PhaseDiagram(f_values, S_values, code, opening, opening - dry, mouth,
                         (dry, float(normal_range[1])), float(min_mouth), "scaled" if base is not None else "cell scale",
                         time.perf_counter() - start)
-
-
-#: Phenotypes marked on the phase diagram: (label, f, S).
-MARKS = (
-    ("wild type", 1.0, 1.0),
-    ("myb26 / nst1nst2\n(f = 0.5)", 0.5, 1.0),
-    ("MYB26 OE\n(S = 2)", 1.0, 2.0),
-)
-COLOURS = {-1: "0.85", 0: "#d9534f", 1: "#f0ad4e", 2: "#5cb85c"}
-
-
-def plot_phase_diagram(diagram: PhaseDiagram | None = None, *, ax=None, marks=MARKS,
-                       out: str | None = None):
-    """Categorical map of the verdicts (log S axis), the opening-threshold contours, and the
-    marked phenotypes.
-
-    **Returns:** the matplotlib Figure.
-    """
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    diagram = phase_diagram() if diagram is None else diagram
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7.2, 5.4))
-    else:
-        fig = ax.figure
-    f, s = diagram.thickening, diagram.epidermal_stiffening
-    # Smooth rendering of the verdicts from the continuous fields behind them (the codes
-    # themselves are cell-by-cell): margin < 0 fails; else mouth < min_mouth partly opens.
-    ax.set_facecolor(COLOURS[2])
-    big = 1e9
-    mouth = np.where(np.isfinite(diagram.mouth), diagram.mouth, big)
-    if np.any(mouth < diagram.min_mouth):
-        ax.contourf(f, s, mouth, levels=[-big, diagram.min_mouth], colors=[COLOURS[1]])
-    margin = np.where(np.isnan(diagram.margin), big, np.minimum(diagram.margin, big))
-    if np.any(margin < 0):
-        ax.contourf(f, s, margin, levels=[-big, 0.0], colors=[COLOURS[0]])
-    if np.any(diagram.code < 0):
-        ax.contourf(f, s, (diagram.code < 0).astype(float), levels=[0.5, 1.5],
-                    colors=[COLOURS[-1]])
-    finite = np.where(np.isfinite(diagram.opening), diagram.opening, np.nan)
-    cs = ax.contour(f, s, finite, levels=[1.1, 1.2, 1.4, 1.5, 1.7, 1.9], colors="k",
-                    linewidths=0.6, alpha=0.6)
-    ax.clabel(cs, fmt="%g", fontsize=7, inline=True)
-    for label, fx, sy in marks:
-        ax.plot([fx], [sy], "o", ms=7, mfc="white", mec="k", mew=1.4, zorder=5)
-        ax.annotate(label, (fx, sy), xytext=(7, 5), textcoords="offset points", fontsize=8,
-                    zorder=6, bbox=dict(fc="white", ec="none", alpha=0.75, pad=1.2))
-    ax.set_yscale("log")
-    ticks = [t for t in (0.125, 0.25, 0.5, 1, 2, 4, 8, 16, 32) if s.min() <= t <= s.max()]
-    ax.set_yticks(ticks, [f"{t:g}" for t in ticks])
-    ax.yaxis.set_minor_formatter(plt.NullFormatter())
-    ax.set_xlim(f.min(), f.max())
-    ax.set_ylim(s.min(), s.max())
-    ax.set_xlabel("endothecial thickening fraction f")
-    ax.set_ylabel("epidermal stiffening factor S")
-    dry, wet = diagram.normal_range
-    ax.set_title(f"Does the anther open in the normal range λ0⁺ ∈ [{dry:g}, {wet:g}]? "
-                 f"({diagram.route})", fontsize=10)
-    present = sorted(set(np.unique(diagram.code)) | {0, 1, 2})
-    names = {-1: "undetermined", 0: "fails to open", 1: "partly opens", 2: "opens"}
-    handles = [Patch(color=COLOURS[c], label=names[c]) for c in present if c in names]
-    handles.append(Line2D([], [], color="k", lw=0.6, alpha=0.6,
-                          label="opening threshold λ_open"))
-    ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
-    fig.tight_layout()
-    if out:
-        fig.savefig(out, dpi=150, bbox_inches="tight")
-    return fig

@@ -46,7 +46,8 @@ from ..solvers import shooting
 from ..errors import ConvergenceError, ParameterError
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import DEFAULT, Numerics
-from ..model.params import AntherParams
+from ..model.constants import LILY_H, LILY_L0
+from ..model.params import AntherParams, check_scalar
 from .transitions import transitions
 
 ASSUMPTIONS = (
@@ -58,9 +59,8 @@ ASSUMPTIONS = (
     "D* = load L0*^2 / (|F| anther_length n_pairs). Notes S2's geometry is not available."
 )
 
-#: Lily values of Table 1 and the default experiment geometry (see module docstring).
-LILY_L0_M = 2e-3
-LILY_H_M = 0.05e-3
+#: Default experiment geometry (see module docstring); the wall's L0* and h* default to the
+#: lily's Table 1 values, `antherjax.model.constants.LILY_L0` and `LILY_H`.
 DEFAULT_ANTHER_LENGTH_M = 1e-2
 
 
@@ -175,8 +175,8 @@ def stiffness_from_load(
     *,
     lambda_plus: float | None = None,
     anther_length_m: float = DEFAULT_ANTHER_LENGTH_M,
-    L0_m: float = LILY_L0_M,
-    h_m: float = LILY_H_M,
+    L0_m: float = LILY_L0,
+    h_m: float = LILY_H,
     n_pairs: int = 1,
     numerics: Numerics = DEFAULT,
 ) -> StiffnessResult:
@@ -196,16 +196,12 @@ def stiffness_from_load(
     - `L0_m`: wall length L0* (m); `h_m`: h* (m), used only for the implied k± and checks.
     - `n_pairs`: number of locule pairs held shut by the load.
 
-    **Returns:** a [`antherjax.stiffness.StiffnessResult`][].
+    **Returns:** a [`antherjax.StiffnessResult`][].
     """
     for name, v in dict(load_N=load_N, anther_length_m=anther_length_m, L0_m=L0_m,
                         h_m=h_m).items():
-        try:
-            ok = math.isfinite(float(v)) and float(v) > 0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError(f"{name} must be a positive number, got {v!r}")
+        check_scalar(name, v, lambda u: math.isfinite(u) and u > 0, "must be a positive number",
+                     finite=False)
     if int(n_pairs) < 1:
         raise ParameterError(f"n_pairs must be >= 1, got {n_pairs!r}")
     params = AntherParams.lily() if params is None else params

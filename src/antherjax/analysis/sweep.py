@@ -29,34 +29,48 @@ from __future__ import annotations
 import functools
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .branches import free_arc_events
-from .equilibrium import equilibrium_of_vector
+from .branches import REASONS, free_arc_events
+from .equilibrium import RESULTS, equilibrium_of_vector
 from ..errors import ParameterError
-from ..solvers.numerics import DEFAULT, Numerics
+from ..solvers.numerics import DEFAULT, TRANSITIONS_DEFAULT, Numerics
 from ..model.params import FIELDS, AntherParams
 from .transitions import transitions_of_vector
 
 QUANTITIES = ("opening", "transitions", "equilibrium")
 
+#: The output columns of each quantity (besides `ok` and `reason`), in the order a CSV has them.
+OUTPUTS = {
+    "opening": ("opening",),
+    "transitions": ("opening", "snap_through", "fold", "release"),
+    "equilibrium": ("case", "contact_force", "moment_base", "contact_s", "y_symmetry"),
+}
+
 
 def _one(p, quantity, static, path):
+    # `reason` codes: those of `branches.REASONS` (opening, transitions; -1 for a refinement
+    # Newton solve that failed after the branches were located), or for equilibria
+    # 10 × `equilibrium.RESULTS` code + the branch reason. See `failure_message`.
     if quantity == "opening":
         ev = free_arc_events(p, static)
         ok = (ev["ok_open"] > 0) & ev["tip_first"] & ~ev["never_closes"]
-        return {"opening": ev["opening"], "ok": ok}
+        reason = jnp.select([ev["never_closes"], ~ok], [1, 3], 0)
+        return {"opening": ev["opening"], "ok": ok, "reason": reason}
     if quantity == "transitions":
         tr = transitions_of_vector(p, static)
+        reason = jnp.where(tr.converged, 0, jnp.where(tr.reason > 0, tr.reason, -1))
         return {
             "opening": tr.opening,
             "snap_through": tr.snap_through,
             "fold": tr.fold,
             "release": tr.release,
             "ok": tr.converged,
+            "reason": reason,
         }
-    fields, _ = equilibrium_of_vector(p, None, static[0], path, static[1])
+    fields, branch_reason = equilibrium_of_vector(p, None, static[0], path, static[1])
     return {
         "case": fields["case_code"],
         "contact_force": fields["contact_force"],
@@ -64,7 +78,20 @@ def _one(p, quantity, static, path):
         "contact_s": fields["contact_s"],
         "y_symmetry": fields["y_symmetry"],
         "ok": fields["result"] == 0,
+        "reason": 10 * fields["result"] + jnp.where(fields["result"] == 2, branch_reason, 0),
     }
+
+
+def failure_message(quantity: str, reason: int) -> str:
+    """The one-line reason of a failed parameter set from the `reason` code `sweep` returns."""
+    reason = int(reason)
+    if quantity == "equilibrium":
+        result, branch = divmod(reason, 10)
+        text = RESULTS.get(result, f"result code {result}")
+        return f"{text}: {REASONS[branch]}" if result == 2 and branch else text
+    if reason == -1:
+        return "a refinement Newton solve did not converge"
+    return REASONS.get(reason) or "did not converge"
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2, 3, 4, 5))
@@ -75,9 +102,21 @@ def _batched(pmat, quantity, static, path, method, batch_size):
     return jax.lax.map(one, pmat, batch_size=batch_size)
 
 
+def default_numerics(quantity: str) -> Numerics:
+    """Solver settings a sweep of `quantity` uses unless told: those of
+    [`antherjax.transitions`][] for `"transitions"`, [`antherjax.equilibrium`][]'s otherwise."""
+    return TRANSITIONS_DEFAULT if quantity == "transitions" else DEFAULT
+
+
 def sweep_arrays(pmat, *, quantity="opening", formulation="thin", path="dehydration",
-                 method="vmap", batch_size=None, numerics: Numerics = DEFAULT):
-    """`sweep` on an (n, 8) array of packed parameter vectors (already placed on devices)."""
+                 method="vmap", batch_size=None, numerics: Numerics | None = None):
+    """`sweep` on an (n, 8) array of packed parameter vectors (already placed on devices).
+
+    **Arguments:** as [`antherjax.sweep`][], with `pmat` the rows `params.to_vector(λ0⁺)`.
+
+    **Returns:** a dict of (n,) device arrays: the quantity's `OUTPUTS`, `ok` and `reason`.
+    """
+    numerics = default_numerics(quantity) if numerics is None else numerics
     return _batched(pmat, quantity, (formulation, numerics), path, method, batch_size)
 
 
@@ -90,7 +129,7 @@ def sweep(
     method: str | None = None,
     batch_size: int | None = None,
     devices=None,
-    numerics: Numerics = DEFAULT,
+    numerics: Numerics | None = None,
 ) -> dict:
     """Evaluate `quantity` for every parameter set of a batched `params`.
 
@@ -107,21 +146,44 @@ def sweep(
     - `batch_size`: chunk size of `"map"` (default 256 for `"opening"`, sequential otherwise:
       an adaptive solve under `vmap` runs every lane to the slowest).
     - `devices`: devices to shard over (default: all local devices).
+    - `numerics`: solver settings (default: those of [`antherjax.transitions`][] for
+      `"transitions"` — Dopri8 at 1e-10, the same answers to 1e-8 in λ0⁺ — and of
+      [`antherjax.equilibrium`][] otherwise).
 
-    **Returns:** a dict of NumPy arrays of length n (`"ok"` marks converged sets).
+    **Returns:** a dict of NumPy arrays of length n: the quantity's outputs (`OUTPUTS`),
+    `"ok"` (converged sets) and `"reason"` (why a set failed; `failure_message` words it).
     """
-    if quantity not in QUANTITIES:
-        raise ParameterError(f"quantity must be one of {QUANTITIES}, got {quantity!r}")
-    method = "map" if method is None else method
-    if batch_size is None and quantity == "opening":
-        # Closed-form arcs have no adaptive loops: chunks vectorise well.
-        batch_size = 256
-    if method not in ("vmap", "map"):
-        raise ParameterError(f"method must be 'vmap' or 'map', got {method!r}")
     columns = [np.asarray(getattr(params, name), dtype=np.float64) for name in FIELDS]
     columns.append(np.asarray(lambda_plus, dtype=np.float64))
     n = max(c.size for c in columns)
     pmat = np.stack([np.broadcast_to(c.reshape(-1) if c.size > 1 else c, (n,)) for c in columns], 1)
+    return sweep_matrix(pmat, quantity=quantity, formulation=params.formulation, path=path,
+                        method=method, batch_size=batch_size, devices=devices, numerics=numerics)
+
+
+def _check_options(quantity, method):
+    if quantity not in QUANTITIES:
+        raise ParameterError(f"quantity must be one of {QUANTITIES}, got {quantity!r}")
+    if method not in (None, "vmap", "map"):
+        raise ParameterError(f"method must be 'vmap' or 'map', got {method!r}")
+
+
+def sweep_matrix(pmat, *, quantity="opening", formulation="thin", path="dehydration",
+                 method=None, batch_size=None, devices=None, numerics: Numerics | None = None):
+    """[`antherjax.sweep`][] on an (n, 8) NumPy array of packed parameter vectors.
+
+    **Arguments:** `pmat`, rows `params.to_vector(λ0⁺)` (`FIELDS` order, then λ0⁺); the
+    others as [`antherjax.sweep`][].
+
+    **Returns:** a dict of (n,) NumPy arrays, as [`antherjax.sweep`][].
+    """
+    _check_options(quantity, method)
+    method = "map" if method is None else method
+    if batch_size is None and quantity == "opening":
+        # Closed-form arcs have no adaptive loops: chunks vectorise well.
+        batch_size = 256
+    pmat = np.asarray(pmat, dtype=np.float64)
+    n = pmat.shape[0]
     devices = jax.local_devices() if devices is None else list(devices)
     n_dev = len(devices)
     pad = (-n) % n_dev
@@ -134,7 +196,74 @@ def sweep(
         placed = jax.device_put(pmat, devices[0])
     per_device = pmat.shape[0] // n_dev
     out = sweep_arrays(
-        placed, quantity=quantity, formulation=params.formulation, path=path, method=method,
+        placed, quantity=quantity, formulation=formulation, path=path, method=method,
         batch_size=None if batch_size is None else min(batch_size, per_device), numerics=numerics,
     )
     return {k: np.asarray(v)[:n] for k, v in out.items()}
+
+
+#: Rows per chunk of `sweep_chunks` (about 0.1–0.5 s of work each on one CPU core).
+CHUNK = {"opening": 512, "transitions": 8, "equilibrium": 32}
+
+
+def _failed_rows(quantity, n, message):
+    out = {name: np.full(n, np.nan) for name in OUTPUTS[quantity]}
+    out["ok"] = np.zeros(n, dtype=bool)
+    out["error"] = [message] * n
+    return out
+
+
+def _one_line_error(err) -> str:
+    text = str(err).strip()
+    return f"{type(err).__name__}: {text.splitlines()[0] if text else ''}"[:200]
+
+
+def sweep_chunks(pmat, *, quantity="opening", formulation="thin", path="dehydration",
+                 chunk: int | None = None, numerics: Numerics | None = None, devices=None):
+    """Evaluate the rows of `pmat` chunk by chunk, yielding each chunk as soon as it is done.
+
+    Every chunk is padded to `chunk` rows (by repeating its last row), so one compilation
+    serves the whole sweep. A parameter set that fails never stops the sweep: its outputs are
+    NaN, `ok` is False and `error` says why — the solver's reason, or the exception a chunk
+    raised (the chunk is then re-run row by row so only the culprit is lost).
+
+    **Arguments:** `pmat`, an (n, 8) array of packed rows; `chunk`, rows per chunk (default
+    `CHUNK[quantity]`); the others as [`antherjax.sweep`][].
+
+    **Yields:** `(start, out)`: the first row index of the chunk and a dict of NumPy arrays
+    (`OUTPUTS[quantity]`, `ok`) plus `error`, a list of strings (`""` for a converged set).
+    """
+    _check_options(quantity, None)
+    pmat = np.asarray(pmat, dtype=np.float64)
+    chunk = CHUNK[quantity] if chunk is None else int(chunk)
+    if chunk <= 0:
+        raise ParameterError(f"chunk must be a positive integer, got {chunk}")
+
+    def run(rows):
+        k = rows.shape[0]
+        padded = np.concatenate([rows, np.repeat(rows[-1:], chunk - k, axis=0)])
+        out = sweep_matrix(padded, quantity=quantity, formulation=formulation, path=path,
+                           devices=devices, numerics=numerics)
+        out = {key: value[:k] for key, value in out.items()}
+        reasons = out.pop("reason")
+        out["error"] = ["" if ok else failure_message(quantity, r)
+                        for ok, r in zip(out["ok"].tolist(), reasons.tolist())]
+        for name in OUTPUTS[quantity]:
+            if name != "case":
+                out[name] = np.where(out["ok"], out[name], np.nan)
+        return out
+
+    for start in range(0, pmat.shape[0], chunk):
+        rows = pmat[start:start + chunk]
+        try:
+            out = run(rows)
+        except Exception:  # noqa: BLE001 — isolate the failing set, never stop the sweep
+            parts = []
+            for row in rows:
+                try:
+                    parts.append(run(row[None]))
+                except Exception as err:  # noqa: BLE001
+                    parts.append(_failed_rows(quantity, 1, _one_line_error(err)))
+            out = {key: (sum((p[key] for p in parts), []) if key == "error"
+                         else np.concatenate([p[key] for p in parts])) for key in parts[0]}
+        yield start, out

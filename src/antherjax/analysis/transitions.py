@@ -9,7 +9,7 @@ r"""Transition points in λ0⁺, each the solution of an augmented system (diffe
   touches the symmetry line at an interior point (closed form).
 
 Gradients come from the implicit function theorem on those systems
-([`antherjax.implicit.implicit_root`][]).
+([`antherjax.solvers.implicit.implicit_root`][]).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from ..solvers import shooting
 from .branches import REASONS, ClosedBranches, locate, release_kind, release_residual
 from ..errors import ConvergenceError
 from ..solvers.implicit import implicit_root
-from ..solvers.numerics import TRANSITIONS_DEFAULT, Numerics
-from ..model.params import AntherParams, _is_concrete
+from ..solvers.numerics import GUESS_NUMERICS, TRANSITIONS_DEFAULT, Numerics
+from ..model.params import AntherParams, is_concrete
 
 
 class Transitions(eqx.Module):
@@ -66,23 +66,11 @@ class Transitions(eqx.Module):
         }
 
     def plot(self, ax=None):
-        """Mark the transitions on a λ0⁺ axis (vertical lines, labelled); returns the Axes."""
-        if ax is None:
-            import matplotlib.pyplot as plt
+        """Mark the transitions on a λ0⁺ axis (vertical lines, labelled;
+        [`antherjax.plots.walls.plot_transitions`][]); returns the Axes."""
+        from ..plots.walls import plot_transitions
 
-            _, ax = plt.subplots(figsize=(6, 1.8))
-        styles = {"opening": "tab:blue", "snap_through": "tab:red", "fold": "tab:red",
-                  "release": "tab:green"}
-        for name, colour in styles.items():
-            value = float(getattr(self, name))
-            if math.isfinite(value):
-                ax.axvline(value, color=colour, ls="--" if name == "fold" else "-", lw=1.2)
-                ax.annotate(f"{name.replace('_', '-')}\n{value:.4f}", (value, 0.5),
-                            xycoords=("data", "axes fraction"), fontsize=7, ha="center",
-                            bbox=dict(fc="w", ec="none", alpha=0.8))
-        ax.set_yticks([])
-        ax.set_xlabel("λ0⁺")
-        return ax
+        return plot_transitions(self, ax=ax)
 
     def __repr__(self) -> str:
         try:
@@ -97,7 +85,9 @@ class Transitions(eqx.Module):
 
 def transitions_of_vector(p, static) -> Transitions:
     """The transitions of the packed parameter vector `p` (traceable; vmappable for sweeps)."""
-    b = locate(p, static)
+    # Samples at the cheap guess numerics; the tangency and the fold are refined here, once,
+    # at full accuracy (and differentiably), and written back into the branches.
+    b = locate(p, static, guesses=GUESS_NUMERICS, refine=False)
     u_open, _, _, ok_open = implicit_root(shooting.opening, static, b.opening[None], p)
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
     u_tan, _, _, ok_tan = implicit_root(shooting.case_ii_at_tip_angle, static, b.case_ii[-1], q_tan)
@@ -111,6 +101,14 @@ def transitions_of_vector(p, static) -> Transitions:
     # snap-through or fold beyond it is not a physical transition.
     snap = jnp.where(u_tan[2] < release, u_tan[2], jnp.nan)
     fold = jnp.where(fold < release, fold, jnp.nan)
+    b = eqx.tree_at(
+        lambda c: (c.case_ii, c.fold),
+        b,
+        jax.lax.stop_gradient((
+            b.case_ii.at[-1].set(jnp.where(ok_tan > 0, u_tan, b.case_ii[-1])),
+            jnp.where(b.has_fold & (ok_fold > 0), u_fold, b.fold),
+        )),
+    )
     ok = (
         b.ok
         & (ok_open > 0)
@@ -151,7 +149,7 @@ def transitions(
     """
     tr = _transitions(params.to_vector(0.0), (params.formulation, numerics))
     if throw:
-        if _is_concrete(tr.converged):
+        if is_concrete(tr.converged):
             if not bool(tr.converged):
                 why = REASONS[int(tr.reason)] or "a refinement Newton solve did not converge"
                 raise ConvergenceError(f"could not locate the transitions: {why}")

@@ -42,54 +42,57 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..errors import ConvergenceError, ParameterError
-from .single import (
-    _FAILED_RESIDUAL, _LOG, CASE_CODES, NAMES, Identifiability, JointFitResult, _coerce_data,
-    _coerce_free, _Config, _jacobian, _lm, _pad, _placement_z, _prepare, _rms, _with_free,
-    fit_outlines,
-)
-from ..solvers.numerics import DEFAULT, Numerics
+from ..model.constants import CASE_CODES
 from ..model.params import AntherParams
+from ..solvers.numerics import DEFAULT, Numerics
+from .curve import WallSpec
+from .free import FreeMap, to_fit, to_natural
+from .lm import LMSettings, run_lm
+from .misfit import (
+    FAILED_RESIDUAL, MisfitSpec, ResidualArgs, jacobian, outline_points, padded_size, prepare, rms,
+)
+from .results import Identifiability, JointFitResult
+from .single import fit_outlines, fitted_placement
 
 
 class _Outline:
     """One outline's state in the profile fit: its data, case, own parameters and anchor."""
 
-    def __init__(self, res, prob, L0_um, mirror, own_cfg, full_cfg, per_names):
-        self.prob, self.own_cfg, self.full_cfg = prob, own_cfg, full_cfg
+    def __init__(self, res, prob, L0_um, mirror, own, full, settings):
+        self.prob, self.own, self.full, self.settings = prob, own, full, settings
         self.p = np.asarray(res.params.to_vector(res.lambda_plus), dtype=float)
         case = CASE_CODES[res.case]
         m0, force, sc = (res.state["moment_base"], res.state["contact_force"],
                          res.state["contact_s"])
         self.u = np.array([m0, force] if case == 2 else [m0, force, sc] if case == 1
                           else [0.0, 0.0, 0.0], dtype=float)
-        own = [math.log(res.values[n]) if n in _LOG else res.values[n] for n in per_names]
-        self.z = np.array(own + _placement_z(res, prob, L0_um, mirror))
-        self.data, self.sw, self.L0 = jnp.asarray(prob.data), jnp.asarray(prob.sw), L0_um
+        own_z = to_fit([res.values[n] for n in own.free.names], own.free.log)
+        self.z = np.concatenate([own_z, fitted_placement(res, prob, L0_um, mirror)])
+        self.L0 = L0_um
 
     def args(self, p_base):
-        return (jnp.asarray(p_base), jnp.asarray(self.p), jnp.asarray(self.u), self.data,
-                self.sw, self.L0)
+        return ResidualArgs.of(p_base, self.p, self.u, self.prob, self.L0)
 
     def refit(self, p_base):
         """Re-fit the own parameters with the shared ones in `p_base`; returns the misfit and
         the new state (not yet committed)."""
-        out = _lm(self.z, self.args(p_base), self.own_cfg)
-        z, r, state, ok = out[0], out[1], out[5], bool(np.all(np.isfinite(out[1])))
-        ok &= float(np.max(np.abs(r))) < _FAILED_RESIDUAL
-        return float(r @ r), z, state, ok
+        run = run_lm(self.z, self.args(p_base), self.own, self.settings)
+        ok = bool(np.all(np.isfinite(run.r))) and float(np.max(np.abs(run.r))) < FAILED_RESIDUAL
+        return float(run.r @ run.r), run.z, run.state, ok
 
     def commit(self, p_base, z, state):
         # Re-anchor at the new equilibrium so the first-order prediction stays accurate.
         self.z = z
-        self.p = _with_free(p_base, self.own_cfg.free, self.own_cfg.log, z)
-        if self.own_cfg.case != 3:
-            self.u = np.asarray(state[: len(self.u)], dtype=float)
+        self.p = self.own.free.set(p_base, z)
+        if self.own.wall.case != 3:
+            u = [state.moment_base, state.contact_force, state.contact_s]
+            self.u = np.asarray(u[: len(self.u)], dtype=float)
 
     def blocks(self, z_s, p_base, ks):
         """(A_ss, A_so, A_oo, b_s, r) at the current own optimum."""
-        jac, aux = _jacobian(jnp.asarray(np.concatenate([z_s, self.z])), self.args(p_base),
-                             self.full_cfg)
-        jac, r = np.asarray(jac), np.asarray(aux[0])
+        jac, res = jacobian(jnp.asarray(np.concatenate([z_s, self.z])), self.args(p_base),
+                            self.full)
+        jac, r = np.asarray(jac), np.asarray(res.r)
         js, jo = jac[:, :ks], jac[:, ks:]
         return js.T @ js, js.T @ jo, jo.T @ jo, js.T @ r, r
 
@@ -132,10 +135,11 @@ def fit_shared(
       undamped step is below `step_tol` standard errors (Mahalanobis norm).
     - `progress`: optional callable receiving progress messages.
 
-    **Returns:** a [`antherjax.fit.JointFitResult`][] (values and standard errors of the shared
+    **Returns:** a [`antherjax.JointFitResult`][] (values and standard errors of the shared
     parameters and of each outline's `name[i]`; `covariance` over all of them).
     """
-    shared_names, per_names = _coerce_free(shared), _coerce_free(per_outline)
+    shared_map, per_map = FreeMap.of(shared), FreeMap.of(per_outline)
+    shared_names, per_names = shared_map.names, per_map.names
     if not shared_names or not per_names:
         raise ParameterError("fit_shared needs at least one shared and one per-outline name")
     if set(shared_names) & set(per_names):
@@ -155,35 +159,27 @@ def fit_shared(
     if bad:
         raise ConvergenceError(f"the individual fits of outlines {bad} did not converge; "
                                "fit_shared needs a start for every outline")
-    n_pad = _pad(max(len(_coerce_data(o, False)) for o in outlines))
+    n_pad = padded_size(max(len(outline_points(o)) for o in outlines))
     num = numerics._replace(max_newton=max_newton)
-    s_idx = tuple(NAMES.index(n) for n in shared_names)
-    s_log = tuple(n in _LOG for n in shared_names)
-    o_idx = tuple(NAMES.index(n) for n in per_names)
-    o_log = tuple(n in _LOG for n in per_names)
+    # Inner fits 10× tighter than a single fit's statistical stop: their residual error is
+    # noise in the profile's gradient, summed over all outlines.
+    settings = LMSettings(max_steps, 1e-8, stop_frac=0.005)
     items = []
     for res, outline in zip(indiv, outlines):
-        case = CASE_CODES[res.case]
-        # Inner fits 10× tighter than a single fit's statistical stop: their residual error
-        # is noise in the profile's gradient, summed over all outlines.
-        own_cfg = _Config(case, o_idx, o_log, params.formulation, num, 161, max_steps, 1e-8,
-                          stop_frac=0.005)
-        full_cfg = own_cfg._replace(free=s_idx + o_idx, log=s_log + o_log)
-        prob = _prepare(outline, float(L0_um), bool(mirror), weights, n_pad)
-        items.append(_Outline(res, prob, float(L0_um), bool(mirror), own_cfg, full_cfg,
-                              per_names))
-    ks, kp = len(shared_names), len(per_names)
+        wall = WallSpec(CASE_CODES[res.case], params.formulation, num, 161)
+        own, full = MisfitSpec(wall, per_map), MisfitSpec(wall, shared_map.join(per_map))
+        prob = prepare(outline, float(L0_um), bool(mirror), weights, n_pad)
+        items.append(_Outline(res, prob, float(L0_um), bool(mirror), own, full, settings))
+    ks, kp = shared_map.size, per_map.size
     p0 = np.asarray(params.to_vector(1.0), dtype=float)
 
     def p_base(z_s):
-        return _with_free(p0, s_idx, s_log, z_s)
+        return shared_map.set(p0, z_s)
 
     def shared_text(z_s):
-        return ", ".join(f"{n} = {math.exp(z_s[j]) if s_log[j] else z_s[j]:.5g}"
-                         for j, n in enumerate(shared_names))
+        return ", ".join(f"{n} = {v:.5g}" for n, v in zip(shared_names, shared_map.natural(z_s)))
 
-    z_s = np.array([math.log(float(p0[i])) if lg else float(p0[i])
-                    for i, lg in zip(s_idx, s_log)])
+    z_s = shared_map.start(p0)
 
     if optimizer is not None:
         import optax
@@ -284,8 +280,8 @@ def fit_shared(
             cov[si, sj] = cross[i] @ h_inv @ cross[j].T
             cov[sj, si] = cov[si, sj].T
     z_all = np.concatenate([z_s] + [item.z[:kp] for item in items])
-    logs = s_log + tuple(o_log[j] for _ in range(n_out) for j in range(kp))
-    vals = np.array([math.exp(v) if lg else float(v) for v, lg in zip(z_all, logs)])
+    logs = shared_map.log + per_map.log * n_out
+    vals = to_natural(z_all, logs)
     scale = np.where(logs, vals, 1.0)
     cov = sigma2 * cov * np.outer(scale, scale)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -299,11 +295,11 @@ def fit_shared(
         names=shared_names, singular_values=rel, correlations=corr, not_identifiable=not_ident,
         combinations=(), notes=(("the shared parameters are not identifiable from these "
                                  "outlines",) if not_ident else ()))
-    rms = [_rms(r, item.prob) for r, item in zip(resid, items)]
+    rms_um = [rms(r, item.prob) for r, item in zip(resid, items)]
     say(f"fit_shared: {time.perf_counter() - t_start:.1f} s, converged {converged}")
     return JointFitResult(
         names=names, values=dict(zip(names, vals.tolist())),
         stderr={n: (None if n in not_ident else float(se[i])) for i, n in enumerate(names)},
-        covariance=cov, cases=tuple(r.case for r in indiv), rms_um=tuple(rms),
+        covariance=cov, cases=tuple(r.case for r in indiv), rms_um=tuple(rms_um),
         converged=bool(converged), identifiability=report, individual=tuple(indiv),
     )

@@ -45,7 +45,7 @@ a fibre pinned to plane sections would give $\sim EA\,R^2/2 \gg B$. Likewise at
 $\psi = \pi/2$, $K_{\rm ext} = 1/(R^2/B + 1/EA)$: a straight fibre loaded on an axis at
 distance $R$ is an eccentric strut; $K_{\rm ext} \to EA$ only as $R \to 0$.
 
-Checks (tests/test_cellscale.py): close-coiled ($\psi \to 0$) spring rate
+Checks (tests/model/test_cellscale.py): close-coiled ($\psi \to 0$) spring rate
 $K_{\rm ext}/H = G d^4/(8D^3n)$ (wire diameter $d = 2a$, coil diameter $D = 2R$, $n$ turns of
 height $H$); Timoshenko's bending rigidity of a close-coiled spring
 $\frac{2EI}{2+\nu}\frac{p}{2\pi R}$ (pitch $p$); $K_{\rm ext} \propto \sin\psi \to 0$.
@@ -104,7 +104,8 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ..errors import ParameterError
-from .params import AntherParams, Formulation, _is_concrete
+from .constants import LILY_H, LILY_L0
+from .params import AntherParams, Formulation, check_scalar, is_concrete
 
 #: Field order of [`antherjax.CellScale`][] (all SI units).
 CELL_FIELDS = (
@@ -138,17 +139,6 @@ _RULES = (
     ("wall_rest_stretch", lambda v: v > 0, "must be > 0"),
     ("epidermal_stiffening", lambda v: v > 0, "must be > 0"),
 )
-
-
-def _check_concrete(name: str, value, ok, message: str) -> None:
-    if not _is_concrete(value):
-        return
-    arr = np.asarray(value, dtype=np.float64)
-    if not bool(np.all(np.isfinite(arr))):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    if not all(ok(float(v)) for v in arr.ravel()):
-        shown = f"{float(arr):g}" if arr.ndim == 0 else "an array with such entries"
-        raise ParameterError(f"{name} {message}, got {shown}")
 
 
 # ----------------------------------------------------------------------------- helix
@@ -198,7 +188,7 @@ def endothecium_stiffness(*, fibre_modulus, fibre_poisson, fibre_radius, pitch_a
     $$k^{-*} = f\,n_f K_{\rm ext} + 2E_wt_w,\qquad
       D^* = f\,n_f K_{\rm bend} + 2E_wt_w(h^{*2} + t_w^2/12),$$
 
-    with the helix radius $R = h^*$ ([`antherjax.cellscale.helix_stiffness`][]).
+    with the helix radius $R = h^*$ ([`antherjax.model.cellscale.helix_stiffness`][]).
 
     **Arguments:** the fibre (`fibre_modulus`, `fibre_poisson`, `fibre_radius`,
     `pitch_angle`), `fibres_per_length` $n_f$ (1/m), `h` $h^*$ (m), the periclinal walls
@@ -241,7 +231,7 @@ class CellScale(eqx.Module):
     r"""Cell-scale properties of one anther wall (SI units), mapped to the dimensionless groups.
 
     Formulas, assumptions and the calibrated lily defaults: module
-    [`antherjax.cellscale`][]. Every field is an array leaf, so
+    [`antherjax.model.cellscale`][]. Every field is an array leaf, so
     `jax.grad(lambda c: ...)(cell)` differentiates with respect to all of them.
 
     **Arguments:**
@@ -280,9 +270,9 @@ class CellScale(eqx.Module):
 
     def __init__(
         self,
-        L0: ArrayLike = 2.0e-3,
-        x0: ArrayLike = 2.0e-3 / 3.0,
-        h: ArrayLike = 0.05e-3,
+        L0: ArrayLike = LILY_L0,
+        x0: ArrayLike = LILY_L0 / 3.0,
+        h: ArrayLike = LILY_H,
         theta0: ArrayLike = 2.0 * math.pi / 3.0,
         fibre_modulus: ArrayLike = 10.0e9,
         fibre_poisson: ArrayLike = 0.3,
@@ -301,15 +291,8 @@ class CellScale(eqx.Module):
         values = dict(locals())
         del values["self"]
         for name, ok, message in _RULES:
-            value = values[name]
-            if _is_concrete(value):
-                try:
-                    value = np.asarray(value, dtype=np.float64)
-                except (TypeError, ValueError):
-                    raise ParameterError(f"{name} must be a number, got {value!r}") from None
-                _check_concrete(name, value, ok, message)
-            setattr(self, name, value)
-        if _is_concrete(self.x0) and _is_concrete(self.L0) and np.any(
+            setattr(self, name, check_scalar(name, values[name], ok, message, batched=True))
+        if is_concrete(self.x0) and is_concrete(self.L0) and np.any(
                 np.asarray(self.x0) >= np.asarray(self.L0)):
             raise ParameterError("x0 must be smaller than L0 (x0*/L0* < 1)")
 

@@ -18,9 +18,72 @@ Formulation = Literal["thin", "offset"]
 #: Order of the parameter vector used by the solvers (the last entry is λ0⁺).
 FIELDS = ("alpha", "beta", "phi", "kappa0", "lambda_minus", "x0", "theta0")
 
+#: Validation rule (predicate, message) of each field, for concrete values.
+_RULES = {
+    "alpha": (lambda v: v > 0, "must be > 0"),
+    "beta": (lambda v: v > 0, "must be > 0"),
+    "phi": (lambda v: v > 0, "must be > 0"),
+    "kappa0": (None, ""),
+    "lambda_minus": (lambda v: v > 0, "must be > 0"),
+    "x0": (lambda v: 0 < v < 1, "must satisfy 0 < x0 < 1"),
+    "theta0": (lambda v: 0 < v <= math.pi, "must satisfy 0 < theta0 <= pi"),
+}
 
-def _is_concrete(x) -> bool:
+
+def is_concrete(x) -> bool:
+    """True unless `x` is a JAX tracer (a value inside `jax.jit`, `jax.grad`, `jax.vmap`, ...)."""
     return not isinstance(x, jax.core.Tracer)
+
+
+def _one_line(value, limit: int = 60) -> str:
+    text = " ".join(repr(value).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def check_scalar(name: str, value, ok=None, message: str = "", *, finite: bool = True,
+                 batched: bool = False):
+    """Validate a concrete number; the one validator of the package's scalar inputs.
+
+    Traced values (inside a JAX transformation) are returned unchecked, so no constructor or
+    function ever breaks a transformation. A concrete value is converted to a float64 NumPy
+    array and checked, raising [`antherjax.ParameterError`][] with a one-line message that
+    names the value:
+
+    - `"{name} must be a number, got {value!r}"` if it is not a number (or, unless
+      `batched`, not exactly one);
+    - `"{name} must be finite, got nan"` if `finite` and it is NaN or infinite (pass
+      `finite=False` to leave non-finite values to `ok`);
+    - `"{name} {message}, got {v:g}"` if `ok(v)` is false.
+
+    With `batched=True` arrays are checked elementwise (the first offending entry is named).
+
+    **Returns:** the value as a float64 NumPy array (0-d for a number), or the traced value.
+    """
+    if not is_concrete(value):
+        return value
+    try:
+        if value is None:
+            raise TypeError
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {_one_line(value)}") from None
+    if arr.size != 1 and not batched:
+        raise ParameterError(f"{name} must be a number, got {_one_line(value)}")
+    flat = arr.ravel()
+
+    def fail(text, i):
+        where = "" if arr.ndim == 0 else f" (entry {i} of an array of shape {arr.shape})"
+        raise ParameterError(f"{name} {text}, got {flat[i]:g}{where}")
+
+    if finite:
+        bad = np.flatnonzero(~np.isfinite(flat))
+        if bad.size:
+            fail("must be finite", int(bad[0]))
+    if ok is not None:
+        for i, v in enumerate(flat.tolist()):
+            if not ok(v):
+                fail(message, i)
+    return arr
 
 
 class AntherParams(eqx.Module):
@@ -89,43 +152,11 @@ class AntherParams(eqx.Module):
             theta0=theta0,
         )
         for name, value in values.items():
-            if _is_concrete(value):
-                try:
-                    # NumPy, not jnp: constructing and validating a parameter set then costs
-                    # microseconds instead of a device round trip per field.
-                    value = np.asarray(value, dtype=np.float64)
-                except (TypeError, ValueError):
-                    raise ParameterError(f"{name} must be a number, got {value!r}") from None
-            setattr(self, name, value)
-        self._check()
-
-    def _check(self) -> None:
-        rules = (
-            ("alpha", lambda v: v > 0, "must be > 0"),
-            ("beta", lambda v: v > 0, "must be > 0"),
-            ("phi", lambda v: v > 0, "must be > 0"),
-            ("kappa0", lambda v: True, ""),
-            ("lambda_minus", lambda v: v > 0, "must be > 0"),
-            ("x0", lambda v: 0 < v < 1, "must satisfy 0 < x0 < 1"),
-            ("theta0", lambda v: 0 < v <= math.pi, "must satisfy 0 < theta0 <= pi"),
-        )
-        for name, ok, message in rules:
-            value = getattr(self, name)
-            if not _is_concrete(value):
-                continue
-            if np.ndim(value) != 0:
-                # Batched parameter sets (sweeps) are checked elementwise.
-                arr = np.asarray(value)
-                if not bool(np.all(np.isfinite(arr))):
-                    raise ParameterError(f"{name} must be finite")
-                if not all(ok(float(v)) for v in arr.ravel()):
-                    raise ParameterError(f"{name} {message}")
-                continue
-            v = float(value)
-            if not math.isfinite(v):
-                raise ParameterError(f"{name} must be finite, got {v}")
-            if not ok(v):
-                raise ParameterError(f"{name} {message}, got {v:g}")
+            # NumPy, not jnp: constructing and validating a parameter set then costs
+            # microseconds instead of a device round trip per field. Batched parameter sets
+            # (sweeps) are checked elementwise.
+            ok, message = _RULES[name]
+            setattr(self, name, check_scalar(name, value, ok, message, batched=True))
 
     # ------------------------------------------------------------------ presets
     @classmethod
@@ -189,8 +220,8 @@ class AntherParams(eqx.Module):
         **Returns:** an [`antherjax.AntherParams`][].
         """
         for name, v in dict(L0=L0, x0=x0, h=h, D=D, k_plus=k_plus, k_minus=k_minus).items():
-            if _is_concrete(v) and not (math.isfinite(float(v)) and float(v) > 0):
-                raise ParameterError(f"{name} must be a positive finite number, got {v}")
+            check_scalar(name, v, lambda u: math.isfinite(u) and u > 0,
+                         "must be a positive finite number", finite=False, batched=True)
         alpha = k_minus * L0**2 / D
         beta = k_plus / k_minus
         return cls(
@@ -219,7 +250,7 @@ class AntherParams(eqx.Module):
         traced values a JAX one.
         """
         values = [getattr(self, n) for n in FIELDS] + [lambda_plus]
-        if all(_is_concrete(v) and not isinstance(v, jax.Array) for v in values):
+        if all(is_concrete(v) and not isinstance(v, jax.Array) for v in values):
             return np.array([np.float64(v) for v in values])
         return jnp.stack([jnp.asarray(v, dtype=jnp.float64) for v in values])
 
@@ -233,7 +264,7 @@ class AntherParams(eqx.Module):
             try:
                 return f"{float(v):.6g}"
             except (TypeError, ValueError):
-                return "traced" if not _is_concrete(v) else repr(v)
+                return "traced" if not is_concrete(v) else repr(v)
 
         body = ", ".join(f"{n}={fmt(getattr(self, n))}" for n in FIELDS)
         return f"AntherParams({body}, formulation={self.formulation!r})"

@@ -79,12 +79,6 @@ def free_state(p, formulation: str = "thin"):
     return closure(p, jnp.zeros(()), jnp.zeros(()), formulation)
 
 
-def preferred_curvature(p, formulation: str = "thin"):
-    """Current curvature κ_p = θ'_f / λ_f of the unloaded wall."""
-    lam, dtheta = free_state(p, formulation)
-    return dtheta / lam
-
-
 def arc(x_start, y_start, theta_start, lam, dtheta, s):
     r"""Closed-form circular arc: position and angle after reference length `s`.
 

@@ -1,3 +1,4 @@
 """Pictures: walls and bifurcation diagrams (`walls`), the paper's figures (`figures`), the
-phase diagram, fits, and films of the dehydration/rehydration paths (`animation`). The only
-subpackage that imports matplotlib."""
+supplementary Figs S4 and S5 (`supplementary`), the phase diagram of phenotypes (`phase`),
+fits, and films of the dehydration/rehydration paths (`animation`). The only subpackage that
+imports matplotlib."""

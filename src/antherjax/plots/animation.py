@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -85,7 +85,7 @@ def path_frames(
     - `transitions`: precomputed [`antherjax.transitions`][] of `params` (computed if omitted).
     - `n_points`: points per wall; `hold`: frames each jump is held for.
 
-    **Returns:** a list of [`antherjax.animate.Frame`][].
+    **Returns:** a list of [`antherjax.plots.animation.Frame`][].
     """
     params = AntherParams.lily() if params is None else params
     if path not in ("dehydration", "rehydration", "both"):
@@ -132,7 +132,7 @@ def animate(
     - `out`: the file to write: `.gif` (Pillow, always available) or `.mp4` (needs `ffmpeg`
       on the PATH).
     - `params`, `path`, `frames`, `lambda_range`, `transitions`: as
-      [`antherjax.animate.path_frames`][].
+      [`antherjax.plots.animation.path_frames`][].
     - `fps`: frames per second; `dpi`: resolution; `title`: figure title.
     - `progress`: optional callable receiving progress messages.
 
@@ -233,35 +233,3 @@ def animate(
     seconds = time.perf_counter() - start
     say(f"wrote {out} ({len(seq)} frames, {seconds:.1f} s)")
     return {"out": out, "frames": len(seq), "events": events, "seconds": seconds}
-
-
-def frame_strip(seq: Sequence[Frame], out: str, *, lambdas=(1.9, 1.75, 1.6, 1.2, 0.7),
-                dpi: int = 110) -> str:
-    """A still of the film: for each λ0⁺ in `lambdas`, the dehydration frame (top row) and the
-    rehydration frame (bottom row) nearest to it — columns at the same hydration, so the
-    hysteresis (I on the way down, II on the way up between the snap-through and the fold)
-    is side by side."""
-    import matplotlib.pyplot as plt
-
-    paths = [p for p in ("dehydration", "rehydration") if any(f.path == p for f in seq)]
-    fig, axes = plt.subplots(len(paths), len(lambdas), figsize=(2.1 * len(lambdas),
-                             2.0 * len(paths)), squeeze=False)
-    xmax = max(float(np.max(np.abs(f.x))) for f in seq) * 1.05
-    ylo = min(float(np.min(f.y)) for f in seq)
-    yhi = max(float(np.max(f.y)) for f in seq)
-    for row, p in zip(axes, paths):
-        on_path = [f for f in seq if f.path == p]
-        for ax, lam in zip(row, lambdas):
-            f = min(on_path, key=lambda g: abs(g.lambda_plus - lam))
-            ax.plot(f.x, f.y, color=CASE_COLOURS[f.case], lw=1.6)
-            ax.plot(-f.x, f.y, color=CASE_COLOURS[f.case], lw=1.6)
-            ax.set_xlim(-xmax, xmax)
-            ax.set_ylim(ylo - 0.05, yhi + 0.05)
-            ax.set_aspect("equal")
-            ax.set_title(f"{p[:5]}. λ0⁺ = {f.lambda_plus:.2f}, {f.case}", fontsize=8)
-            ax.set_xticks([])
-            ax.set_yticks([])
-    fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out

@@ -1,5 +1,6 @@
-"""The paper's figures from first principles: Fig. 2a, 2b and 3 (and S4, S5 from
-`antherjax.supplementary`). `antherjax figures --out DIR` writes them all."""
+"""The paper's figures from first principles: Fig. 2a, 2b and 3 (S4 and S5 are in
+`antherjax.plots.supplementary`, the phase diagram in `antherjax.plots.phase`).
+`antherjax figures --out DIR` writes them all."""
 
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ from ..analysis.continuation import BifurcationDiagram, continuation
 from ..analysis.equilibrium import Equilibrium, equilibrium
 from ..model.constants import NORMAL_RANGE
 from ..model.params import AntherParams
+from .phase import plot_phase_diagram
+from .supplementary import figure_s4, figure_s5
 from .walls import plot_bifurcation, plot_configurations, plot_equilibrium
-
 
 
 def _pyplot():
@@ -154,14 +156,7 @@ def write_all(out_dir: str, *, progress=print) -> list[str]:
     save("fig2a_configurations.png", lambda p: figure_2a(diagram=wt, out=p))
     save("fig2b_bifurcation.png", lambda p: figure_2b(diagram=wt, out=p))
     save("fig3_mutant.png", lambda p: figure_3(wt, mut, out=p))
-    try:
-        from ..analysis import stresses
-    except ImportError:  # pragma: no cover - the module ships with the package
-        supplementary = None
-    if supplementary is not None:
-        save("figS4_stresses.png", lambda p: supplementary.figure_s4(out=p))
-        save("figS5_opening_vs_length.png", lambda p: supplementary.figure_s5(out=p))
-    from ..analysis.phenotype import plot_phase_diagram  # lazy: phenotype imports NORMAL_RANGE from here
-
+    save("figS4_stresses.png", lambda p: figure_s4(out=p))
+    save("figS5_opening_vs_length.png", lambda p: figure_s5(out=p))
     save("phase_diagram.png", lambda p: plot_phase_diagram(out=p))
     return paths

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Paper's colours: case I green, case II red, case III blue.
@@ -124,4 +126,31 @@ def plot_bifurcation(diagram, ax=None, *, paths: bool = True, colours=None, grey
     ax.set_xlim(lo, hi)
     ax.set_xlabel("λ0⁺ (epidermal resting stretch; falls with dehydration)")
     ax.set_ylabel("y at the symmetry line / L0")
+    return ax
+
+
+def plot_transitions(transitions, ax=None):
+    """Mark the transitions on a λ0⁺ axis: a labelled vertical line at each of the opening,
+    snap-through, fold (dashed) and release that exists.
+
+    **Arguments:** `transitions`, an [`antherjax.Transitions`][]; `ax`, matplotlib Axes (a
+    new figure if None).
+
+    **Returns:** the Axes.
+    """
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(6, 1.8))
+    styles = {"opening": "tab:blue", "snap_through": "tab:red", "fold": "tab:red",
+              "release": "tab:green"}
+    for name, colour in styles.items():
+        value = float(getattr(transitions, name))
+        if math.isfinite(value):
+            ax.axvline(value, color=colour, ls="--" if name == "fold" else "-", lw=1.2)
+            ax.annotate(f"{name.replace('_', '-')}\n{value:.4f}", (value, 0.5),
+                        xycoords=("data", "axes fraction"), fontsize=7, ha="center",
+                        bbox=dict(fc="w", ec="none", alpha=0.8))
+    ax.set_yticks([])
+    ax.set_xlabel("λ0⁺")
     return ax

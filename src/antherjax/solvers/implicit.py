@@ -35,7 +35,7 @@ def implicit_root(fn, static, u0, p):
 
     - `fn`: module-level function `fn(u, p, static) -> (residual, outputs)` (hashable, so
       that repeated calls reuse one compilation).
-    - `static`: hashable settings; `static.numerics` (a [`antherjax.numerics.Numerics`][])
+    - `static`: hashable settings; `static.numerics` (a [`antherjax.Numerics`][])
       must be its last element.
     - `u0`: initial guess (not differentiated).
     - `p`: parameters, differentiated through implicitly.

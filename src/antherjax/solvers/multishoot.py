@@ -24,7 +24,7 @@ densely ($n = 2 + 4(K-1)$, or one more for case I).
 
 The fold of case II is singular *by construction*: there $\det\partial(x(1), m(1))/\partial
 (m_0, F) = 0$, and the multiple-shooting Jacobian has the same null vector, so both condition
-numbers diverge there. [`antherjax.multishoot.shooting_conditioning`][] therefore also reports
+numbers diverge there. [`antherjax.solvers.multishoot.shooting_conditioning`][] therefore also reports
 $\|\Phi(1, 0)\|\,\|\Phi(1, 0)^{-1}\|$, the conditioning of the integration alone, which is what
 multiple shooting improves (to that of one segment).
 
@@ -59,8 +59,8 @@ CASES = ("II", "I")
 
 
 class MultipleShootingSolution(NamedTuple):
-    r"""Result of [`antherjax.multishoot.solve_case_ii_multiple`][] or
-    [`antherjax.multishoot.solve_case_i_multiple`][].
+    r"""Result of [`antherjax.solvers.multishoot.solve_case_ii_multiple`][] or
+    [`antherjax.solvers.multishoot.solve_case_i_multiple`][].
 
     **Fields:**
 
@@ -300,7 +300,7 @@ def solve_case_ii_multiple(
       `jax.vmap` (default) rather than a sequential `lax.map`.
     - `with_condition`: also compute the condition numbers at the solution.
 
-    **Returns:** a [`antherjax.multishoot.MultipleShootingSolution`][].
+    **Returns:** a [`antherjax.solvers.multishoot.MultipleShootingSolution`][].
     """
     return _solve(params, lambda_plus, guess, "II", segments, nodes, numerics, vectorise,
                   with_condition)
@@ -320,10 +320,10 @@ def solve_case_i_multiple(
     r"""Case I (contact at $s_c$: $x = 0$, $\theta = 3\pi/2$, $m = 0$) by multiple shooting on
     $\tau = s/s_c \in [0, 1]$, $K$ equal segments in τ.
 
-    **Arguments:** as [`antherjax.multishoot.solve_case_ii_multiple`][], with
+    **Arguments:** as [`antherjax.solvers.multishoot.solve_case_ii_multiple`][], with
     `guess = (m0, F, s_c)`.
 
-    **Returns:** a [`antherjax.multishoot.MultipleShootingSolution`][].
+    **Returns:** a [`antherjax.solvers.multishoot.MultipleShootingSolution`][].
     """
     return _solve(params, lambda_plus, guess, "I", segments, nodes, numerics, vectorise,
                   with_condition)
@@ -403,7 +403,7 @@ def shooting_conditioning(
     **Returns:** a dict with
 
     - `single`, `multiple`: 2-norm condition numbers of the column-scaled Jacobians
-      ([`antherjax.multishoot.condition_number`][]); both diverge at the case II fold.
+      ([`antherjax.solvers.multishoot.condition_number`][]); both diverge at the case II fold.
     - `sigma_min_single`: the smallest singular value of the scaled single-shooting Jacobian
       (→ 0 at the fold, whatever the integration).
     - `transfer`: $\kappa_2(\Phi(1, 0))$ of the state-transition matrix of the loaded wall — the

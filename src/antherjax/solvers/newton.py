@@ -86,7 +86,7 @@ class ForwardNewton(optx.AbstractRootFinder):
 
 
 def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int):
-    """`optimistix.root_find` with [`antherjax.newton.ForwardNewton`][]; never throws.
+    """`optimistix.root_find` with [`antherjax.solvers.newton.ForwardNewton`][]; never throws.
 
     `fn(u, args) -> (residual, aux)`. Returns the optimistix `Solution`; its `state.f` is the
     residual at `value`, and `aux` the aux there.

@@ -53,6 +53,13 @@ DEFAULT = Numerics()
 TRANSITIONS_DEFAULT = Numerics(solver="dopri8", rtol=1e-10, atol=1e-10)
 
 
+#: Samples of the closed branches are only starting guesses and brackets: Dopri5 at 1e-8 with a
+#: Newton tolerance of 1e-7 places them to ~1e-7 at a fraction of the cost; the case boundaries
+#: that decide a case are then refined at the caller's numerics
+#: ([`antherjax.analysis.branches.locate_near`][]).
+GUESS_NUMERICS = Numerics(solver="dopri5", rtol=1e-8, atol=1e-8, newton_tol=1e-7)
+
+
 def _make_solver(name: str):
     try:
         return _SOLVERS[name]()

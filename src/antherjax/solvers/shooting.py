@@ -1,7 +1,7 @@
 r"""Shooting residuals of the closed configurations (MODEL.md §3).
 
 Every function has the signature `fn(u, q, static) -> (residual, outputs)` expected by
-[`antherjax.implicit.implicit_root`][]; `static = (formulation, numerics)`. `q` is the packed
+[`antherjax.solvers.implicit.implicit_root`][]; `static = (formulation, numerics)`. `q` is the packed
 parameter vector `p` (8 entries), possibly followed by a branch coordinate.
 
 Clamp: $x(0) = x_0$, $y(0) = 0$, $\theta(0) = \pi - \theta_0$; contact load $N = (F, 0)$.
@@ -11,9 +11,13 @@ Clamp: $x(0) = x_0$, $y(0) = 0$, $\theta(0) = \pi - \theta_0$; contact load $N =
   $x(s_c) = 0$, $\theta(s_c) = 3\pi/2$, $m(s_c) = 0$.
 
 The outputs are the end state $(x, y, \theta, m)$ at $s = 1$ (case II) or $s = s_c$ (case I).
+[`antherjax.solvers.shooting.wall`][] samples the whole wall of a solved configuration (the one
+construction behind `Equilibrium.shape` and the fitted walls).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -70,7 +74,7 @@ def case_i(u, p, static):
 
 
 def boundary_residual(case: str, end):
-    """The far-end conditions of a closed case on the end state `end = (x, y, θ, m)`.
+    r"""The far-end conditions of a closed case on the end state `end = (x, y, θ, m)`.
 
     Case II at the tip: $(x(1), m(1))$; case I at the contact point:
     $(x(s_c), \theta(s_c) - 3\pi/2, m(s_c))$. The one definition used by single and multiple
@@ -142,3 +146,60 @@ def opening(u, p, static):
     formulation, _ = static
     tip = rod.free_arc_tip(_with_lambda(p, u[0]), formulation)
     return tip[0][None], jnp.stack(tip)
+
+
+class Wall(NamedTuple):
+    """The wall sampled at reference arc lengths s: position, tangent angle and moment, and
+    which samples lie on an unloaded (free-arc) part."""
+
+    x: jax.Array
+    y: jax.Array
+    theta: jax.Array
+    moment: jax.Array
+    free: jax.Array
+
+
+def wall(p, case_code, moment_base, contact_force, contact_s, end, s, *, formulation, numerics,
+         adjoint=None) -> Wall:
+    r"""The wall of a solved configuration at the reference arc lengths `s`.
+
+    The loaded part (case I: $s \le s_c$, integrated on $\tau = s/s_c$; case II: the whole
+    wall) is integrated from the clamp with the solved $m_0$ = `moment_base` and
+    $F$ = `contact_force`; the unloaded parts (case III: the whole wall, from the clamp; case I:
+    beyond $s_c$, from `end` = $(x, y, \theta)$ at $s_c$) are free arcs in closed form
+    ([`antherjax.model.rod.arc`][]). `contact_s` is used in case I only.
+
+    `case_code` (1, 2, 3) is a Python int — only that case is traced (the fit, whose case is
+    fixed) — or a traced integer (one compilation serves every equilibrium). `adjoint` is
+    passed to the integration (forward mode by default; reverse differentiation of the shape
+    needs e.g. `diffrax.DirectAdjoint()`).
+    """
+    lam_f, dtheta_f = rod.free_state(p, formulation)
+    sc = jnp.where(case_code == 1, contact_s, 1.0)
+
+    def loaded():
+        ys, _, _ = integrate(
+            initial_state(p, moment_base), p, contact_force, jnp.zeros(()), sc,
+            formulation=formulation, numerics=numerics, ts=jnp.clip(s / sc, 0.0, 1.0),
+            adjoint=adjoint,
+        )
+        return ys
+
+    def unloaded():
+        return jnp.zeros((s.shape[0], 4))
+
+    if isinstance(case_code, int):
+        head = unloaded() if case_code == 3 else loaded()
+    else:
+        head = jax.lax.cond(case_code == 3, unloaded, loaded)
+    start = jnp.where(case_code == 3, jnp.stack([p[rod.X0], 0.0, rod.clamp_angle(p)]), end[:3])
+    s_from = jnp.where(case_code == 3, s, jnp.maximum(s - sc, 0.0))
+    ax, ay, at = rod.arc(start[0], start[1], start[2], lam_f, dtheta_f, s_from)
+    free = (case_code == 3) | (s > sc)
+    return Wall(
+        x=jnp.where(free, ax, head[:, 0]),
+        y=jnp.where(free, ay, head[:, 1]),
+        theta=jnp.where(free, at, head[:, 2]),
+        moment=jnp.where(free, 0.0, head[:, 3]),
+        free=free,
+    )

@@ -1,12 +1,11 @@
-"""The fitting layer: recovery of known parameters, error bars, identifiability, the CLI.
+"""`fit_outline`: recovery of known parameters, error bars, identifiability, the CLI.
 
 Compilation dominates (≈ 20 s per forced case); the fits share one configuration (cases II
-and III, λ0⁺ free) through module-scoped fixtures.
+and III, λ0⁺ free) through module- and session-scoped fixtures (tests/fit/conftest.py).
 """
 
 import json
 
-import numpy as np
 import pytest
 
 import antherjax as aj
@@ -17,22 +16,9 @@ CASES = ("II", "III")
 
 
 @pytest.fixture(scope="module")
-def lily_tr(lily):
-    return aj.transitions(lily)
-
-
-@pytest.fixture(scope="module")
-def noiseless_fit(lily, lily_tr):
-    out, eq = aj.synthetic_outline(lily, 1.6, L0, n=50, rotation=0.9, translation_um=(300, -40),
-                                   transitions=lily_tr)
-    assert eq.case == "II"
-    return aj.fit_outline(out, L0, lily, cases=CASES)
-
-
-@pytest.fixture(scope="module")
-def noisy_fit(lily, lily_tr):
+def noisy_fit(lily, lily_transitions):
     out, _ = aj.synthetic_outline(lily, 1.55, L0, n=60, noise_um=4.0, rotation=-2.0,
-                                  uneven=1.0, seed=3, transitions=lily_tr)
+                                  uneven=1.0, seed=3, transitions=lily_transitions)
     return aj.fit_outline(out, L0, lily, cases=CASES)
 
 
@@ -76,24 +62,9 @@ def test_open_wall_and_non_identifiable_pair(lily):
     assert abs(res1.values["lambda_plus"] - 1.2) < 3 * res1.stderr["lambda_plus"] + 1e-3
 
 
-def test_fit_result_plot_and_dict(noiseless_fit):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    ax = noiseless_fit.plot()
-    assert len(ax.lines) == 4
-    d = noiseless_fit.to_dict()
-    json.dumps(d)
-    assert set(d["params"]) == {"lambda_plus"}
-
-
-def test_bad_free_name(lily):
-    with pytest.raises(aj.ParameterError, match="cannot fit 'gamma'"):
-        aj.fit_outline(np.random.default_rng(0).normal(size=(20, 2)), L0, lily, free="gamma")
-
-
-def test_cli_fit_json(tmp_path, capsys, lily, lily_tr):
-    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=40, noise_um=2.0, seed=7, transitions=lily_tr)
+def test_cli_fit_json(tmp_path, capsys, lily, lily_transitions):
+    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=40, noise_um=2.0, seed=7,
+                                  transitions=lily_transitions)
     path = tmp_path / "wall.csv"
     out.to_csv(path)
     plot = tmp_path / "fit.png"
@@ -121,40 +92,16 @@ def test_cli_fit_bad_file_one_line(tmp_path, capsys):
     assert code == 2 and "not found" in err and "\n" not in err
 
 
-def test_screen_skips_the_wrong_case_and_agrees_with_fitting_all(lily, lily_tr):
-    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, noise_um=2.0, rotation=0.4, seed=11,
-                                  transitions=lily_tr)
-    screened = aj.fit_outline(out, L0, lily, cases=CASES, check_stability=False)
-    full = aj.fit_outline(out, L0, lily, cases=CASES, check_stability=False, screen=None)
-    by_case = {c["case"]: c for c in screened.candidates}
-    # The open arc cannot make a closed outline: screened out on the shape library.
-    assert by_case["III"].get("screened") and by_case["III"]["scan_rms"] > 2 * by_case["II"]["scan_rms"]
-    assert "screened out" in repr(screened)
-    assert all(not c.get("screened") for c in full.candidates)
-    assert screened.case == full.case == "II"
-    assert screened.values["lambda_plus"] == pytest.approx(full.values["lambda_plus"], abs=1e-6)
+def test_inadmissible_note_names_the_offending_value():
+    from antherjax.fit.curve import CaseState
+    from antherjax.fit.single import admissibility_note
 
-
-def test_observed_information_is_gauss_newton_at_zero_residual(lily, lily_tr):
-    # With no noise the residuals vanish at the fit, so ½∇²S = JᵀJ + Σ r ∇²r reduces to JᵀJ:
-    # a check of the finite-difference Hessian against an exact identity. The outline stops
-    # short of the wall's ends: a point at an end is at a Euclidean distance r from the end
-    # vertex, whose Hessian (I − nnᵀ)/r makes r∇²r finite however small r is.
-    from antherjax.fit import single as F
-
-    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, rotation=0.9, coverage=(0.02, 0.98),
-                                  transitions=lily_tr)
-    setup = F._setup(L0, lily, ("lambda_plus",), ("II",), None, F.DEFAULT)
-    prob = F._prepare(out, L0, False, "arclength", F._pad(50))
-    cfg = F._Config(2, setup.free_idx, setup.log, "thin", F.DEFAULT._replace(max_newton=12),
-                    161, 60, 1e-5)
-    lib = F._library(2, setup, None, cfg)
-    _, p_s, u_s, rot, t = F._starts(prob, setup, {2: lib}, {2: cfg, 3: cfg._replace(case=3)},
-                                    None)[2]
-    args = (p_s, p_s, u_s, prob.data, prob.sw, L0)
-    z0 = np.array([np.log(p_s[7]), rot, *t])
-    z, r, jac = F._lm(z0, args, cfg)[:3]
-    assert np.sqrt(np.mean(r**2)) < 0.05  # µm: at the noiseless optimum
-    info = F._information(z, args, cfg)
-    gn = jac.T @ jac
-    assert np.abs(info - gn).max() < 1e-5 * np.abs(gn).max()
+    ok = CaseState(0.5, 1.2, 1.0, 4.0, 0.1)
+    assert admissibility_note(2, ok) == ""
+    assert admissibility_note(2, ok._replace(contact_force=-0.25)) == \
+        "negative contact force F = -0.25"
+    assert "s_c = 1.2" in admissibility_note(1, ok._replace(contact_s=1.2))
+    assert admissibility_note(3, ok._replace(min_x=-1e-3)) == "the wall crosses the symmetry line"
+    # One slack for fits and equilibria: 1e-8 (solvers.shooting.ADMISSIBLE_TOL).
+    assert admissibility_note(2, ok._replace(contact_force=-1e-9)) == ""
+    assert admissibility_note(2, ok._replace(contact_force=-1e-7)) != ""

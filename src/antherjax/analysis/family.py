@@ -1,0 +1,90 @@
+"""The located closed family of one parameter set, cached for repeated calls.
+
+A λ0⁺ sweep at fixed parameters asks the same question of the closed family at every point:
+where do the opening, the snap-through, the fold and the release lie, and what are good
+starting guesses? [`antherjax.analysis.family.closed_family`][] answers it once per concrete
+parameter set and keeps the answer in a small least-recently-used cache keyed on the parameter
+values, the formulation and the numerics. A parameter set seen for the first time is not
+located in full: [`antherjax.equilibrium`][] then locates only what its λ0⁺ needs
+([`antherjax.analysis.branches.locate_near`][]); from the second call on, the family is
+located once and reused.
+
+Traced parameters (inside `jax.jit`, `jax.grad`, `jax.vmap`) are never cached: the caller
+locates inline, so transformations stay correct.
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+
+import jax
+import numpy as np
+
+from ..model.params import FIELDS, AntherParams, is_concrete
+from ..solvers.numerics import GUESS_NUMERICS, Numerics
+from .branches import ClosedBranches, locate
+
+#: Families kept, and parameter sets remembered as seen once.
+CACHE_SIZE = 64
+_families: collections.OrderedDict = collections.OrderedDict()
+_seen: collections.OrderedDict = collections.OrderedDict()
+
+
+@functools.partial(jax.jit, static_argnums=(1,))
+def _locate(p, static) -> ClosedBranches:
+    return locate(p, static, guesses=GUESS_NUMERICS)
+
+
+def family_key(params: AntherParams, numerics: Numerics):
+    """The cache key of `params` (None when a field is traced)."""
+    values = [getattr(params, n) for n in FIELDS]
+    if not all(is_concrete(v) for v in values):
+        return None
+    try:
+        fields = tuple(float(v) for v in values)
+    except TypeError:  # batched fields: not one parameter set
+        return None
+    return (params.formulation, numerics, fields)
+
+
+def _remember(table, key, value, size=CACHE_SIZE):
+    table[key] = value
+    table.move_to_end(key)
+    while len(table) > size:
+        table.popitem(last=False)
+
+
+def closed_family(params: AntherParams, numerics: Numerics, *, force: bool = False):
+    """The cached closed family of `params`, or None if it is not worth locating yet.
+
+    **Arguments:**
+
+    - `params`: a concrete [`antherjax.AntherParams`][].
+    - `numerics`: the numerics its case boundaries are refined with.
+    - `force`: locate and cache it now, even on a first call (the batch entry point
+      [`antherjax.equilibria`][] always needs the whole family).
+
+    **Returns:** a [`antherjax.analysis.branches.ClosedBranches`][] whose snap-through and fold
+    are refined at `numerics`, or None: on the first call for a parameter set (the caller then
+    locates only what its λ0⁺ needs) and for traced parameters.
+    """
+    key = family_key(params, numerics)
+    if key is None:
+        return None
+    if key in _families:
+        _families.move_to_end(key)
+        return _families[key]
+    if not force and key not in _seen:
+        _remember(_seen, key, True, 4 * CACHE_SIZE)
+        return None
+    branches = _locate(np.asarray(params.to_vector(0.0)), (params.formulation, numerics))
+    _remember(_families, key, branches)
+    _seen.pop(key, None)
+    return branches
+
+
+def clear_cache() -> None:
+    """Forget every cached family (e.g. to time first calls)."""
+    _families.clear()
+    _seen.clear()
