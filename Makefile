@@ -51,7 +51,9 @@ lock:
 	@echo "wrote $(LOCK); now run make test, then commit it"
 
 bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_public.py
 	$(BIN)/python benchmarks/bench_equilibrium.py
+	$(BIN)/python benchmarks/work_precision.py --quick --plot out/work_precision.png
 
 clean:
 	rm -rf $(VENV) out site .pytest_cache

@@ -69,7 +69,8 @@ def main(argv=None):
             out = os.path.join(folder, f"{name.replace(' ', '_')}_{kind}.csv")
             extra = ["--out", out, "--no-progress"] if cmd[0] == "sweep" else ["--no-progress"]
             wall, cpu, stdout = timed(cmd + extra, env)
-            per = f", {1e3 * wall / n:.3g} ms wall / {1e3 * cpu / n:.3g} ms CPU per set" if n else ""
+            per = (f", {1e3 * wall / n:.3g} ms wall / {1e3 * cpu / n:.3g} ms CPU per set"
+                   if n else "")
             print(f"{name:38s} {kind}: {wall:7.1f} s wall, {cpu:7.1f} s CPU{per}")
             if cmd[0] == "sensitivity" and kind == "warm":
                 print("    " + stdout.splitlines()[4])

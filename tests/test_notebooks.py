@@ -5,6 +5,9 @@ import time
 
 import nbformat
 import pytest
+
+# Each notebook runs in a real kernel: 0.5–2.5 min apiece.
+pytestmark = pytest.mark.slow
 from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((pathlib.Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))

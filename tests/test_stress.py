@@ -5,6 +5,9 @@ import math
 import numpy as np
 import pytest
 
+# Branch checks across the parameter ranges: ~1 min.
+pytestmark = pytest.mark.slow
+
 import antherjax as aj
 
 import importlib.util

@@ -113,5 +113,15 @@ def test_a_missing_salib_is_one_line(monkeypatch):
 def test_an_undefined_quantity_names_where():
     # Wide locules (x0 near 1) never close: no opening anywhere near there.
     wide = parse_ranges("x0=0.3:0.97")
-    with pytest.raises(aj.ConvergenceError, match=r"opening is undefined .* for \d+ of 24 parameter sets, e.g. x0="):
+    words = r"opening is undefined .* for \d+ of 24 parameter sets, e.g. x0="
+    with pytest.raises(aj.ConvergenceError, match=words):
         sensitivity(BASE, wide, "opening", samples=8, chunk=8)
+
+
+@pytest.mark.slow
+def test_an_equilibrium_output_notes_the_jumps_between_cases():
+    # At λ0⁺ = 1.6 the wall is in case II for small Φ and in case I for large Φ.
+    res = sensitivity(BASE, "phi=4:8", "contact_force", samples=8, lambda_plus=1.6)
+    assert res.cases == (1, 2) and res.lambda_plus == 1.6
+    assert res.to_dict()["cases"] == ["I", "II"]
+    assert any("jumps between them" in line for line in res.summary())

@@ -30,6 +30,7 @@ def test_vmap_and_map_agree(batch):
     np.testing.assert_allclose(a["opening"], b["opening"], rtol=0, atol=1e-13)
 
 
+@pytest.mark.slow
 def test_equilibrium_sweep_matches_single_solves():
     params = aj.AntherParams(phi=np.array([4.5, 5.0, 5.5]))
     out = sweep(params, quantity="equilibrium", lambda_plus=1.6, method="map", batch_size=2)

@@ -80,7 +80,8 @@ def test_part_files_merge_back_into_design_order(tmp_path, design):
     # Three "processes" in turn; the barrier is a no-op, so process 0 goes last and merges.
     for i in (2, 1, 0):
         info = sweep_to_csv(multi, pmat, x, ranges=RANGES, quantity="opening", chunk=CHUNK,
-                            progress=False, process_id=i, num_processes=3, barrier=lambda name: None)
+                            progress=False, process_id=i, num_processes=3,
+                            barrier=lambda name: None)
         assert info["rows"] == len(range(i, 40, 3))
     assert info["merged"] == 40
     assert open(multi).read() == open(single).read()
@@ -89,7 +90,7 @@ def test_part_files_merge_back_into_design_order(tmp_path, design):
 
 
 def test_failed_sets_get_nan_and_their_reason_and_never_stop_the_sweep(monkeypatch):
-    # x0 = 0.95 never closes the wall: no opening. A chunk that raises is re-run row by row.
+    # x0 = 0.95 never closes the wall: no opening. A chunk that raises is bisected.
     x = np.array([[5.0, 0.3], [5.0, 0.95], [7.0, 0.3], [6.0, 0.35]])
     pmat = packed_rows(BASE, WIDE, x)
     real = sweep_module.sweep_matrix

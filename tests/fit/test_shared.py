@@ -26,6 +26,7 @@ def shared_fit(lily, outlines):
     return fit_shared(outlines, L0, lily.replace(phi=4.0), cases=("II", "III"))
 
 
+@pytest.mark.slow
 def test_shared_phi_is_recovered_with_an_error_bar(shared_fit):
     res = shared_fit
     assert res.converged and res.cases == ("III", "III", "II", "II")

@@ -74,6 +74,7 @@ def test_shape_gradients(lily_transitions):
     _check(moment_of_shape, v, [0, 1, 2])
 
 
+@pytest.mark.slow
 def test_offset_formulation_gradients():
     params = aj.AntherParams.lily(formulation="offset")
     tr = aj.transitions(params)

@@ -289,12 +289,14 @@ def _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
 BOUNDARY_MARGIN = 1e-4
 
 
-def _every_other(b: ClosedBranches) -> ClosedBranches:
-    """The samples of a scan at half the step, on the grid of the coarse scan."""
+def _on_grid(b: ClosedBranches, n_case_i: int) -> ClosedBranches:
+    """A full scan (case II at half the coarse step) reduced to the coarse scan's shapes: every
+    other case II sample, and `n_case_i` case I samples spread over the branch."""
+    keep = jnp.round(jnp.linspace(0, b.case_i.shape[0] - 1, n_case_i)).astype(int)
     return eqx.tree_at(
         lambda c: (c.tip_angle, c.case_ii, c.contact, c.case_i, c.fold_index),
         b,
-        (b.tip_angle[::2], b.case_ii[::2], b.contact[::2], b.case_i[::2], b.fold_index // 2),
+        (b.tip_angle[::2], b.case_ii[::2], b.contact[keep], b.case_i[keep], b.fold_index // 2),
     )
 
 
@@ -311,7 +313,7 @@ def select_case(branches: ClosedBranches, lam_plus, path: str):
     return jnp.where(open_, 3, jnp.where(lam_plus <= upper_ii, 2, 1))
 
 
-def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: int = 7, *,
+def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: int = 5, *,
                 guesses: Numerics) -> ClosedBranches:
     r"""What one equilibrium at λ0⁺ along `path` needs of the closed family, and no more.
 
@@ -320,8 +322,9 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     λ0⁺ is then known to about the guess tolerance. Only when λ0⁺ lies within
     `BOUNDARY_MARGIN` of it is the tangency refined at full accuracy. On rehydration the fold
     decides: every sample has λ0⁺ ≤ the fold, so a λ0⁺ at or below the largest sample is on the
-    stable case II segment for sure, and only above it is the fold refined. Case I is sampled
-    only if λ0⁺ selects it. If the coarse scan fails anywhere (large steps near a difficult
+    stable case II segment for sure, and only above it is the fold refined. Only if λ0⁺
+    selects case I is that branch followed, in λ0⁺ itself, from the tangency to λ0⁺ in
+    `n_case_i` points. If the coarse scan fails anywhere (large steps near a difficult
     wall), the full [`antherjax.analysis.branches.locate`][] is run instead, so no case is
     chosen on a failed scan.
 
@@ -366,19 +369,24 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     case = select_case(coarse_branches, lam_plus, path)
 
     def with_case_i(b):
-        contacts, i_rows, ok_i = _case_i_samples(p, free, coarse, n_case_i, ii[-1])
-        return _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
+        # Continue case I in λ0⁺ itself, from the tangency (s_c = 1) to the requested λ0⁺: the
+        # last sample is the coarse answer, the best guess there is.
+        lams = jnp.linspace(ii[-1, 2], lam_plus, n_case_i)
+        start = jnp.stack([ii[-1, 0], ii[-1, 1], 1.0])
+        us, ok_i = secant_scan(shooting.case_i_at_lambda, coarse, p, lams, start)
+        i_rows = jnp.stack([us[:, 0], us[:, 1], lams], axis=1)
+        return _assemble(free, tip_angles, ii, ok_ii, us[:, 2], i_rows, ok_i, k_fold, fold,
                          has_fold, ok_fold)
 
     located = jax.lax.cond(case == 1, with_case_i, lambda b: b, coarse_branches)
     # Past the opening and the release nothing of the closed family is needed.
     closed = (lam_plus > located.opening) & (lam_plus <= located.release)
     failed = closed & ~located.ok & ~free["never_closes"]
-    # The fallback scans at half the step, as robust as `locate`'s default sampling.
+    # The fallback is `locate` at its default sampling (as robust as ever), on this grid.
     return jax.lax.cond(
         failed,
-        lambda: _every_other(locate(p, static, 2 * n_case_ii - 1, 2 * n_case_i - 1,
-                                    guesses=guesses)),
+        lambda: _on_grid(locate(p, static, 2 * n_case_ii - 1, N_CASE_I, guesses=guesses),
+                         n_case_i),
         lambda: located,
     )
 

@@ -118,7 +118,13 @@ def parse_ranges(text: str, base: AntherParams | None = None) -> tuple[Range, ..
 
 
 def check_samples(samples: int, design: str, dims: int) -> int:
-    """Check a sample count and design name before any work; **Returns:** the row count."""
+    """Check a sample count and a design before any work.
+
+    **Arguments:** `samples` (> 0), `design` (of `DESIGNS`), `dims` (the number of varied
+    parameters; a grid needs $2^D$ samples at least).
+
+    **Returns:** the number of rows the design will have ($k^D$ for a grid, else `samples`).
+    """
     if design not in DESIGNS:
         raise ParameterError(f"design must be one of {DESIGNS}, got {design!r}")
     if not isinstance(samples, (int, np.integer)) or isinstance(samples, bool) or samples <= 0:
@@ -207,7 +213,12 @@ def sobol_points(n: int, d: int, *, seed: int | None = 0, scramble: bool = True)
 
 
 def unit_design(samples: int, dims: int, design: str = "sobol", seed: int = 0) -> np.ndarray:
-    """The (rows, dims) design in the unit cube (see the module docstring)."""
+    """The design in the unit cube $[0, 1]^D$ (see the module docstring).
+
+    **Arguments:** `samples`, `dims`, `design` as `check_samples`; `seed` its random seed.
+
+    **Returns:** a (rows, dims) float64 array.
+    """
     rows = check_samples(samples, design, dims)
     if design == "sobol":
         return sobol_points(rows, dims, seed=seed)
@@ -239,8 +250,14 @@ def sample_design(ranges, samples: int, design: str = "sobol", seed: int = 0) ->
 
 
 def packed_rows(base: AntherParams, ranges, x: np.ndarray, lambda_plus: float = 1.6) -> np.ndarray:
-    """The (n, 8) packed parameter vectors (`FIELDS` order, then λ0⁺) of the design rows `x`:
-    the `base` values, with the varied columns replaced."""
+    """The packed parameter vectors of the design rows `x`, as the solvers take them.
+
+    **Arguments:** `base` (the values of the parameters not varied), `ranges` (the varied
+    ones, in the order of `x`'s columns), `x` (an (n, D) array), `lambda_plus` (λ0⁺ unless
+    varied).
+
+    **Returns:** an (n, 8) float64 array: `FIELDS` order, then λ0⁺.
+    """
     x = np.asarray(x, dtype=np.float64).reshape(-1, len(ranges))
     row = np.asarray(base.to_vector(lambda_plus), dtype=np.float64)
     pmat = np.repeat(row[None, :], x.shape[0], axis=0)
@@ -250,9 +267,14 @@ def packed_rows(base: AntherParams, ranges, x: np.ndarray, lambda_plus: float = 
 
 
 def check_hydration(quantity: str, kind: str, ranges, lambda_plus) -> float | None:
-    """Check how a study sets λ0⁺ (before any work): equilibrium outputs (`kind ==
-    "equilibrium"`) need it, from `lambda_plus` or varied in `ranges` (not both); the
-    transitions are hydrations themselves, so there it can be neither.
+    """Check how a study sets λ0⁺ (before any work).
+
+    Equilibrium outputs (`kind == "equilibrium"`) need it, from `lambda_plus` or varied in
+    `ranges` (not both); the transitions are hydrations themselves, so there it can be
+    neither.
+
+    **Arguments:** `quantity` (its name, for the message), `kind` (`"opening"`,
+    `"transitions"` or `"equilibrium"`), `ranges`, `lambda_plus` (None or > 0).
 
     **Returns:** `lambda_plus` as a float, or None.
     """

@@ -35,14 +35,22 @@ _LOOPBACK = ("127.0.0.1", "localhost")
 
 
 def free_port() -> int:
-    """A TCP port free on 127.0.0.1 right now (the OS picks it)."""
+    """Pick a TCP port for a local coordinator.
+
+    **Returns:** a port free on 127.0.0.1 right now (the OS picks it).
+    """
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
 def parse_coordinator(text: str) -> tuple[str, int]:
-    """Split `HOST:PORT`, checking the port; **Raises:** a one-line `ParameterError`."""
+    """Split a coordinator address.
+
+    **Arguments:** `text`, `HOST:PORT` with 0 < PORT < 65536.
+
+    **Returns:** `(host, port)`. **Raises:** a one-line [`antherjax.ParameterError`][].
+    """
     host, colon, port = str(text).rpartition(":")
     if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ParameterError(f"--coordinator must be HOST:PORT (or auto), got {text!r}")
@@ -89,6 +97,10 @@ def barrier(name: str, *, timeout: float = BARRIER_TIMEOUT) -> None:
     service's heartbeats instead. No collective runs (a device barrier,
     `multihost_utils.sync_global_devices`, gives its peers only 30 s to arrive; it is the
     fallback where the client is not reachable).
+
+    **Arguments:** `name`, the same in every process; `timeout`, seconds.
+
+    **Returns:** None, once every process has arrived.
     """
     try:
         from jax._src import distributed as jax_distributed
@@ -105,7 +117,10 @@ def barrier(name: str, *, timeout: float = BARRIER_TIMEOUT) -> None:
 
 
 def shutdown() -> None:
-    """Leave the distributed run (waits for the others, then stops the coordinator)."""
+    """Leave the distributed run: wait for the other processes, then stop the coordinator.
+
+    **Returns:** None.
+    """
     import jax
 
     jax.distributed.shutdown()
@@ -132,6 +147,11 @@ def launch_local(argv: list[str], processes: int, *, logs: list[str], poll=None,
     stderr in `logs[i]`. `poll()` is called every `poll_interval` seconds while they run (a
     progress bar). If a child fails the others are stopped and its one-line error raised;
     on an interrupt (Ctrl-C) the children are stopped too and what they wrote is kept.
+
+    **Arguments:** `argv` (the command's arguments), `processes`, `logs` (one stderr file per
+    child), `poll` and `poll_interval`.
+
+    **Returns:** None, once every child has exited successfully.
 
     **Raises:** [`antherjax.AntherError`][] naming the process that failed and why.
     """
@@ -178,6 +198,9 @@ def sweep_local(argv: list[str], out: str, processes: int, *, total: int, done: 
 
     The bar counts the rows in `out` (`done` at the start) and in the part files; each
     child's stderr goes to `OUT.part-i-of-P.log`, removed once the sweep has succeeded.
+
+    **Arguments:** `argv`, `out`, `processes`; `total` (design rows), `done` (rows already in
+    `out`), `progress` (the bar on stderr).
 
     **Returns:** the number of rows computed by this run (not already in `out` or the parts).
     """

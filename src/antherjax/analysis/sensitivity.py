@@ -42,6 +42,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..errors import AntherError, ConvergenceError, ParameterError
+from ..model.constants import CASE_NAMES
 from ..model.params import AntherParams
 from .branches import free_arc_events
 from .design import VARIABLES, check_hydration, packed_rows, parse_ranges
@@ -75,7 +76,12 @@ _EFFECTS = {
 
 
 def require_salib():
-    """Import SALib's Sobol' sampler and analyser, or raise a one-line `AntherError`."""
+    """Import SALib's Sobol' sampler and analyser (an optional dependency).
+
+    **Returns:** the modules `(SALib.sample.sobol, SALib.analyze.sobol)`.
+
+    **Raises:** [`antherjax.AntherError`][] in one line, naming the extra to install.
+    """
     try:
         from SALib.analyze import sobol as analyze
         from SALib.sample import sobol as sample
@@ -86,8 +92,18 @@ def require_salib():
 
 
 def quantity_of_vector(p, quantity: str, static, path: str = "dehydration"):
-    """The scalar `quantity` of the packed parameters `p` and whether it converged (traceable;
-    differentiable in `p` by implicit differentiation)."""
+    r"""One scalar quantity of a parameter set, traceable and differentiable.
+
+    Its derivative comes from the implicit function theorem on the augmented system that
+    defines it ($\dot u = -(\partial_u R)^{-1}\partial_p R\,\dot p$, see
+    [`antherjax.solvers.implicit.implicit_root`][]); the branch location is not
+    differentiated.
+
+    **Arguments:** `p` (packed parameters, `FIELDS` then λ0⁺), `quantity` (of `QUANTITIES`),
+    `static` (`(formulation, numerics)`), `path` (of an equilibrium output).
+
+    **Returns:** `(value, ok)`: the quantity and whether it converged.
+    """
     kind, name = QUANTITIES[quantity]
     if kind == "opening":
         ev = free_arc_events(p, static)
@@ -152,7 +168,8 @@ class SensitivityResult:
     `dgsm` ($\\nu_i$), `dgsm_conf`, `dgsm_bound` ($\\ge S_{T,i}$), `derivative`
     ($\\partial Q/\\partial x_i$ at the centre) and `elasticity` ($\\partial Q/\\partial\\log x_i
     = c_i\\,\\partial Q/\\partial x_i$ there); `centre` and `value_at_centre`;
-    `mean`, `variance` of Q over the design; `seconds`.
+    `mean`, `variance` of Q over the design; `seconds`; `cases`, the configurations met over
+    the box (equilibrium outputs only: Q jumps between them).
     """
 
     quantity: str
@@ -177,6 +194,7 @@ class SensitivityResult:
     mean: float
     variance: float
     seconds: float
+    cases: tuple = ()
 
     def to_dict(self) -> dict:
         """JSON-ready: `indices.NAME.{S1, S1_conf, ST, ST_conf, dgsm, dgsm_conf, dgsm_bound,
@@ -199,6 +217,7 @@ class SensitivityResult:
             "mean": self.mean,
             "variance": self.variance,
             "seconds": self.seconds,
+            "cases": [CASE_NAMES[c] for c in self.cases],
             "summary": self.summary(),
         }
 
@@ -209,7 +228,8 @@ class SensitivityResult:
         at = f" at λ0⁺ = {self.lambda_plus:g}" if self.lambda_plus is not None else ""
         box = ", ".join(f"{sym[r.name]} ∈ [{r.lo:g}, {r.hi:g}]" for r in self.ranges)
         lines = [f"{self.quantity}{at} over {box} (uniform; other parameters fixed):"]
-        for n, step, what in sorted(self._steps(), key=lambda t: -abs(self.derivative[t[0]] * t[1])):
+        by_effect = sorted(self._steps(), key=lambda t: -abs(self.derivative[t[0]] * t[1]))
+        for n, step, what in by_effect:
             delta = self.derivative[n] * step
             effect = _EFFECTS[self.quantity].format(
                 dir="higher" if delta >= 0 else "lower", size=f"{abs(delta):.3g}", at=at)
@@ -219,17 +239,22 @@ class SensitivityResult:
             "  Share of the variance over these ranges (Sobol'): "
             + "; ".join(f"{sym[n]} {100 * self.S1[n]:.0f} % alone, {100 * self.ST[n]:.0f} % "
                         f"with interactions" for n in rank) + ".")
-        local = [t[0] for t in sorted(self._steps(),
-                                      key=lambda t: -abs(self.derivative[t[0]] * t[1]))]
+        local = [t[0] for t in by_effect]
         if local[0] != rank[0]:
             lines.append(
                 f"  The measures disagree on the leader: {sym[local[0]]} has the largest "
-                f"local effect per 10 % change, {sym[rank[0]]} explains most of the variance "
-                "because of how far it is varied — Sobol' indices depend on the ranges.")
-        lines.append("  DGSM bound on ST (∝ mean squared derivative × range², from exact gradients): "
+                f"local effect per 10 % change, {sym[rank[0]]} explains most of the variance — "
+                "the Sobol' indices weigh each parameter by how far it is varied, the "
+                "elasticities do not.")
+        lines.append("  DGSM bound on ST (∝ mean squared derivative × range², exact gradients): "
                      + ", ".join(f"{sym[n]} {self.dgsm_bound[n]:.2g}" for n in rank)
                      + (" (a bound above 1 rules nothing out)"
                         if any(self.dgsm_bound[n] > 1 for n in names) else "") + ".")
+        if len(self.cases) > 1:
+            lines.append(
+                f"  The wall is in cases {', '.join(CASE_NAMES[c] for c in self.cases)} over the "
+                f"box and {self.quantity} jumps between them: the DGSM bound assumes a "
+                "differentiable quantity and does not hold across those jumps.")
         return lines
 
     def _steps(self):
@@ -304,6 +329,7 @@ def sensitivity(base: AntherParams, ranges, quantity: str, *, samples: int = 102
     pmat = packed_rows(base, ranges, x, lam)
     y = np.empty(x.shape[0])
     ok = np.zeros(x.shape[0], dtype=bool)
+    cases = np.zeros(x.shape[0], dtype=np.int32)
     errors = [""] * x.shape[0]
     with tqdm(total=x.shape[0], unit="set", desc=quantity, file=sys.stderr,
               disable=not progress, mininterval=0.5, dynamic_ncols=True) as bar:
@@ -313,6 +339,8 @@ def sensitivity(base: AntherParams, ranges, quantity: str, *, samples: int = 102
             y[start:start + k] = out[QUANTITIES[quantity][1]]
             ok[start:start + k] = out["ok"]
             errors[start:start + k] = out["error"]
+            if "case" in out:
+                cases[start:start + k] = out["case"]
             bar.update(k)
     bad = ~ok | ~np.isfinite(y)
     if bad.any():
@@ -359,4 +387,5 @@ def sensitivity(base: AntherParams, ranges, quantity: str, *, samples: int = 102
         elasticity=per_name(elastic),
         centre=per_name(centre[0]), value_at_centre=float(v_c[0]), mean=float(np.mean(y)),
         variance=variance, seconds=time.perf_counter() - t0,
+        cases=tuple(int(c) for c in np.unique(cases) if c > 0),
     )

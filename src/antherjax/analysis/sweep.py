@@ -83,7 +83,12 @@ def _one(p, quantity, static, path):
 
 
 def failure_message(quantity: str, reason: int) -> str:
-    """The one-line reason of a failed parameter set from the `reason` code `sweep` returns."""
+    """Put a failed parameter set's `reason` code into words.
+
+    **Arguments:** `quantity` (of the sweep), `reason` (the code [`antherjax.sweep`][] returns).
+
+    **Returns:** one line, e.g. "the free arc never reaches the symmetry line …".
+    """
     reason = int(reason)
     if quantity == "equilibrium":
         result, branch = divmod(reason, 10)
@@ -103,8 +108,13 @@ def _batched(pmat, quantity, static, path, method, batch_size):
 
 
 def default_numerics(quantity: str) -> Numerics:
-    """Solver settings a sweep of `quantity` uses unless told: those of
-    [`antherjax.transitions`][] for `"transitions"`, [`antherjax.equilibrium`][]'s otherwise."""
+    """The solver settings a sweep uses unless told.
+
+    **Arguments:** `quantity`, of `QUANTITIES`.
+
+    **Returns:** those of [`antherjax.transitions`][] for `"transitions"` (Dopri8, 1e-10),
+    those of [`antherjax.equilibrium`][] otherwise.
+    """
     return TRANSITIONS_DEFAULT if quantity == "transitions" else DEFAULT
 
 
@@ -207,7 +217,9 @@ CHUNK = {"opening": 512, "transitions": 8, "equilibrium": 32}
 
 
 def _failed_rows(quantity, n, message):
-    out = {name: np.full(n, np.nan) for name in OUTPUTS[quantity]}
+    # No case is known for a set that raised: code 0 (the case codes are 1, 2, 3).
+    out = {name: np.zeros(n, dtype=np.int32) if name == "case" else np.full(n, np.nan)
+           for name in OUTPUTS[quantity]}
     out["ok"] = np.zeros(n, dtype=bool)
     out["error"] = [message] * n
     return out
@@ -225,7 +237,7 @@ def sweep_chunks(pmat, *, quantity="opening", formulation="thin", path="dehydrat
     Every chunk is padded to `chunk` rows (by repeating its last row), so one compilation
     serves the whole sweep. A parameter set that fails never stops the sweep: its outputs are
     NaN, `ok` is False and `error` says why — the solver's reason, or the exception a chunk
-    raised (the chunk is then re-run row by row so only the culprit is lost).
+    raised (the chunk is then bisected, so that only the culprits are lost).
 
     **Arguments:** `pmat`, an (n, 8) array of packed rows; `chunk`, rows per chunk (default
     `CHUNK[quantity]`); the others as [`antherjax.sweep`][].
@@ -253,17 +265,19 @@ def sweep_chunks(pmat, *, quantity="opening", formulation="thin", path="dehydrat
                 out[name] = np.where(out["ok"], out[name], np.nan)
         return out
 
-    for start in range(0, pmat.shape[0], chunk):
-        rows = pmat[start:start + chunk]
+    def isolate(rows):
+        # Bisect a chunk that raised (each half padded to the same shape: no recompilation)
+        # until only the sets that raise are left; they get NaN and the exception's first line.
         try:
-            out = run(rows)
-        except Exception:  # noqa: BLE001 — isolate the failing set, never stop the sweep
-            parts = []
-            for row in rows:
-                try:
-                    parts.append(run(row[None]))
-                except Exception as err:  # noqa: BLE001
-                    parts.append(_failed_rows(quantity, 1, _one_line_error(err)))
-            out = {key: (sum((p[key] for p in parts), []) if key == "error"
-                         else np.concatenate([p[key] for p in parts])) for key in parts[0]}
+            return [run(rows)]
+        except Exception as err:  # noqa: BLE001 — never stop the sweep
+            if rows.shape[0] == 1:
+                return [_failed_rows(quantity, 1, _one_line_error(err))]
+            half = rows.shape[0] // 2
+            return isolate(rows[:half]) + isolate(rows[half:])
+
+    for start in range(0, pmat.shape[0], chunk):
+        parts = isolate(pmat[start:start + chunk])
+        out = {key: (sum((p[key] for p in parts), []) if key == "error"
+                     else np.concatenate([p[key] for p in parts])) for key in parts[0]}
         yield start, out

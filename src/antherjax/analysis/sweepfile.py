@@ -36,12 +36,22 @@ from .sweep import OUTPUTS, sweep_chunks
 
 
 def header(ranges, quantity: str) -> list[str]:
-    """The CSV columns of a sweep: the varied names, the outputs, `ok`, `error`."""
+    """The CSV columns of a sweep.
+
+    **Arguments:** `ranges` (the varied parameters), `quantity` (of the sweep's `OUTPUTS`).
+
+    **Returns:** the varied names, the quantity's outputs, `ok`, `error`.
+    """
     return [r.name for r in ranges] + list(OUTPUTS[quantity]) + ["ok", "error"]
 
 
 def part_path(out: str, process_id: int, num_processes: int) -> str:
-    """The part file of process `process_id` of `num_processes`."""
+    """The part file of a distributed sweep.
+
+    **Arguments:** `out` (the sweep's CSV), `process_id` of `num_processes`.
+
+    **Returns:** `OUT.part-I-of-P.csv`.
+    """
     return f"{out}.part-{process_id}-of-{num_processes}.csv"
 
 
@@ -159,7 +169,12 @@ def write_rows(path: str, pmat: np.ndarray, x: np.ndarray, rows, *, ranges, quan
 
 
 def count_rows(path: str) -> int:
-    """Complete data rows in a CSV file (0 if missing); cheap enough to poll for progress."""
+    """Count the data rows of a CSV file without parsing it (cheap enough to poll).
+
+    **Arguments:** `path`, a CSV file with a header line.
+
+    **Returns:** the number of complete lines after the header (0 if the file is missing).
+    """
     try:
         with open(path, "rb") as f:
             return max(f.read().count(b"\n") - 1, 0)
@@ -173,6 +188,9 @@ def merge_parts(out: str, x: np.ndarray, remaining, num_processes: int, *, range
 
     Process `i` wrote design rows `remaining[i::num_processes]`; each part is checked to be
     complete (`read_done`) before anything is appended, then the parts are removed.
+
+    **Arguments:** `out`, the sweep's CSV; `x`, the design's varied values; `remaining`, the
+    design indices the processes shared; `num_processes`; `ranges`, `quantity` (the header).
 
     **Returns:** the number of rows appended.
     """
@@ -198,7 +216,13 @@ def merge_parts(out: str, x: np.ndarray, remaining, num_processes: int, *, range
 
 
 def read_sweep(path: str) -> dict:
-    """Read a sweep CSV back: `{column: NumPy array}` (floats; `ok` bool; `error` strings)."""
+    """Read a sweep's CSV back.
+
+    **Arguments:** `path`, a file written by `antherjax sweep`.
+
+    **Returns:** `{column: NumPy array}`: floats (bit for bit what was computed), `ok` as
+    booleans, `error` as a list of strings.
+    """
     with open(path, newline="") as f:
         reader = csv.reader(f)
         columns = next(reader)

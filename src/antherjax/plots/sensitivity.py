@@ -44,7 +44,8 @@ def plot_sensitivity(result, path: str | None = None, *, axes=None):
     ax.set_ylim(0, max(1.05, ax.get_ylim()[1]))
     ax.axhline(0, color="k", lw=0.6)
     ax.legend(frameon=False, fontsize=8)
-    ranges = ", ".join(f"{SYMBOLS.get(n, n)}∈[{lo:g},{hi:g}]" for n, (lo, hi) in data["ranges"].items())
+    ranges = ", ".join(f"{SYMBOLS.get(n, n)}∈[{lo:g},{hi:g}]"
+                       for n, (lo, hi) in data["ranges"].items())
     at = f" at λ0⁺={data['lambda_plus']:g}" if data.get("lambda_plus") is not None else ""
     ax.set_title(f"Sobol' indices of {data['quantity']}{at}\n{ranges}, N={data['samples']} "
                  f"({data['evaluations']} sets)", fontsize=9)

@@ -127,6 +127,11 @@ def case_i_at_contact(u, q, static):
     return boundary_residual("I", end), end
 
 
+def case_i_at_lambda(u, q, static):
+    """Case I at the λ0⁺ = q[8] (a branch coordinate): unknowns (m0, F, s_c)."""
+    return case_i(u, _with_lambda(q, q[rod.N_PARAMS]), static)
+
+
 def case_ii_fold(u, q, static):
     r"""Fold of case II: unknowns (m0, F, λ0⁺); residual $(x(1), m(1), \det J)$ with
     $J = \partial(x(1), m(1))/\partial(m_0, F)$ — the shooting Jacobian is singular at a fold."""
