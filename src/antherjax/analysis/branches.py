@@ -314,10 +314,11 @@ def select_case(branches: ClosedBranches, lam_plus, path: str):
 
 
 def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: int = 5, *,
-                guesses: Numerics) -> ClosedBranches:
+                guesses: Numerics, fallback: bool = True) -> ClosedBranches:
     r"""What one equilibrium at λ0⁺ along `path` needs of the closed family, and no more.
 
-    The opening and the release are closed forms. Case II is sampled at `n_case_ii` tip angles
+    The opening and the release are closed forms; outside them (an open wall) nothing else is
+    located. Case II is sampled at `n_case_ii` tip angles
     with the cheap numerics `guesses`; its last sample is the tangency (snap-through), whose
     λ0⁺ is then known to about the guess tolerance. Only when λ0⁺ lies within
     `BOUNDARY_MARGIN` of it is the tangency refined at full accuracy. On rehydration the fold
@@ -326,7 +327,9 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     selects case I is that branch followed, in λ0⁺ itself, from the tangency to λ0⁺ in
     `n_case_i` points. If the coarse scan fails anywhere (large steps near a difficult
     wall), the full [`antherjax.analysis.branches.locate`][] is run instead, so no case is
-    chosen on a failed scan.
+    chosen on a failed scan. With `fallback=False` that is left to the caller (the failed scan
+    is reported in `ok` and `reason`): [`antherjax.equilibrium`][] then locates the whole
+    family on the host, which spares every first call the tracing of the fallback.
 
     Under `jax.vmap` the conditionals become selects and every branch is computed: use
     `jax.lax.map` for batches.
@@ -339,14 +342,23 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     formulation = static[0]
     coarse = (formulation, guesses)
     free = free_arc_events(p, static)
-    tip_angles, ii, ok_ii = _case_ii_samples(p, free, coarse, n_case_ii)
+    # Below the opening and above the release the wall is the free arc: no samples needed.
+    lam_open = jnp.where(free["never_closes"], jnp.inf, free["opening"])
+    closed = (lam_plus > lam_open) & (lam_plus <= free["release"])
+
+    def open_wall():
+        angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
+        return angles, jnp.tile(jnp.stack([0.0, 0.0, lam_open]), (n_case_ii, 1)), jnp.array(True)
+
+    tip_angles, ii, ok_ii = jax.lax.cond(
+        closed, lambda: _case_ii_samples(p, free, coarse, n_case_ii), open_wall)
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
 
     def refine_tangency(row):
         u, _, _, ok = implicit_root(shooting.case_ii_at_tip_angle, static, row, q_tan)
         return jnp.where(ok > 0, u, jnp.full_like(u, jnp.nan))
 
-    near_snap = jnp.abs(lam_plus - ii[-1, 2]) < BOUNDARY_MARGIN
+    near_snap = closed & (jnp.abs(lam_plus - ii[-1, 2]) < BOUNDARY_MARGIN)
     ii = ii.at[-1].set(jax.lax.cond(near_snap, refine_tangency, lambda r: r, ii[-1]))
     ok_ii = ok_ii & jnp.all(jnp.isfinite(ii[-1]))
 
@@ -354,7 +366,7 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     estimate = jnp.where(has_fold, fold_estimate(tip_angles, ii, k_fold), ii[k_fold])
     # Below the largest sample the wall is on the stable segment whatever the exact fold is.
     estimate = estimate.at[2].set(jnp.maximum(estimate[2], ii[k_fold, 2]))
-    need_fold = (path == "rehydration") & has_fold & (lam_plus > ii[k_fold, 2])
+    need_fold = closed & (path == "rehydration") & has_fold & (lam_plus > ii[k_fold, 2])
 
     def refine_fold(start):
         u, _, _, ok = implicit_root(shooting.case_ii_fold, static, start, p)
@@ -379,8 +391,8 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
                          has_fold, ok_fold)
 
     located = jax.lax.cond(case == 1, with_case_i, lambda b: b, coarse_branches)
-    # Past the opening and the release nothing of the closed family is needed.
-    closed = (lam_plus > located.opening) & (lam_plus <= located.release)
+    if not fallback:
+        return located
     failed = closed & ~located.ok & ~free["never_closes"]
     # The fallback is `locate` at its default sampling (as robust as ever), on this grid.
     return jax.lax.cond(

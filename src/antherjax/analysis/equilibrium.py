@@ -159,7 +159,8 @@ def _case_i(p, branches, static):
     return u[0], u[1], u[2], end, conv
 
 
-def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Numerics):
+def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Numerics,
+                          fallback: bool = True):
     """The equilibrium of the packed parameter vector `p` (traceable; vmappable for sweeps).
 
     **Returns:** the fields of an [`antherjax.Equilibrium`][] as a dict, and the reason code
@@ -168,7 +169,8 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
     static = (formulation, numerics)
     lam_plus = p[rod.LAMBDA_PLUS]
     if branches is None:
-        branches = locate_near(p, static, lam_plus, path, guesses=GUESS_NUMERICS)
+        branches = locate_near(p, static, lam_plus, path, guesses=GUESS_NUMERICS,
+                               fallback=fallback)
     case = select_case(branches, lam_plus, path)
     m0, force, sc, tip, conv = jax.lax.switch(
         case - 1,
@@ -200,7 +202,10 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
     return fields, branches.reason
 
 
-_solve = functools.partial(jax.jit, static_argnums=(2, 3, 4))(equilibrium_of_vector)
+_solve = functools.partial(jax.jit, static_argnums=(2, 3, 4, 5))(equilibrium_of_vector)
+
+#: Branch-location failures of the coarse scan that the full `locate` may still trace.
+_SCAN_FAILURES = (4, 5)
 
 
 def _check_lambda_plus(lambda_plus):
@@ -258,7 +263,14 @@ def equilibrium(
         # A parameter set met before has its closed family cached; a new one gets only what
         # this λ0⁺ needs (located inside the compiled solve).
         branches = closed_family(params, numerics)
-    fields, reason = _solve(p, branches, params.formulation, path, numerics)
+    # Concrete calls retry a failed coarse scan on the host with the whole family (compiled
+    # only if ever needed); traced calls carry that fallback inside the program.
+    concrete = is_concrete(p)
+    fields, reason = _solve(p, branches, params.formulation, path, numerics, not concrete)
+    if (branches is None and concrete and int(fields["result"]) == 2
+            and int(reason) in _SCAN_FAILURES):
+        branches = closed_family(params, numerics, force=True)
+        fields, reason = _solve(p, branches, params.formulation, path, numerics, True)
     eq = Equilibrium(params=params, numerics=numerics, **fields)
     if throw:
         if is_concrete(eq.result):
