@@ -13,8 +13,14 @@ continuation coordinate (λ0⁺ is then an unknown, so the fold in λ0⁺ is no 
 branch is followed in $s_c$ down to the release point. Each sample is a Newton solve started from
 a secant prediction. The samples are initial guesses and case boundaries for
 [`antherjax.equilibrium`][] and [`antherjax.transitions`][]; the **fold** (largest λ0⁺ on the
-case II branch, where stability is exchanged) is refined from the largest sample by solving the
-augmented system $(x(1), m(1), \det J) = 0$.
+case II branch, where stability is exchanged) is refined from the parabola through the samples
+around the largest one by solving the augmented system $(x(1), m(1), \det J) = 0$.
+
+Samples are guesses and brackets, so they are solved at the cheap `GUESS_NUMERICS`; only the
+boundaries that decide a case (the tangency, the fold) are refined at the caller's numerics.
+[`antherjax.analysis.branches.locate`][] traces the whole family (for
+[`antherjax.transitions`][], the family cache and the diagrams);
+[`antherjax.analysis.branches.locate_near`][] only what one equilibrium at one λ0⁺ needs.
 """
 
 from __future__ import annotations
