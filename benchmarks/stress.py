@@ -1,7 +1,8 @@
 """Numerical stress test over the parameter ranges of issue #5 (`make stress`).
 
 For each parameter set: `transitions` and `equilibrium` at λ0⁺ across 0.3–2.5 and within 1e-6 of
-every transition, on both paths. A call passes if it returns an equilibrium whose boundary
+every transition, on both paths, each equilibrium both with the transitions given and as a first
+call without them (the cheap location of `branches.locate_near`, which must agree). A call passes if it returns an equilibrium whose boundary
 condition residual, re-integrated with Dopri8 at rtol 1e-13, is below 1e-8 — or raises a clear
 one-line antherjax error. A NaN in a returned answer, any other exception, or a residual above
 1e-8 is a failure.
@@ -36,6 +37,7 @@ import numpy as np
 import optimistix as optx
 
 import antherjax as aj
+from antherjax.analysis.family import clear_cache
 from antherjax.model import rod
 from antherjax.solvers import shooting
 from antherjax.solvers.newton import newton_solve
@@ -118,6 +120,23 @@ def probe(overrides, lambdas, stats, failures):
         else:
             stats["passed"] += 1
             stats[f"case {eq.case}"] = stats.get(f"case {eq.case}", 0) + 1
+        # The same call without the transitions, as a first call (nothing cached): the cheap
+        # location (`branches.locate_near`) must choose the same case and state.
+        clear_cache()
+        stats["cheap calls"] = stats.get("cheap calls", 0) + 1
+        try:
+            cheap = aj.equilibrium(params, lam, path=path)
+        except aj.AntherError as err:
+            failures.append(f"{label}, λ0⁺={lam:.7g} {path}: without transitions: {err}")
+            continue
+        except Exception as err:  # noqa: BLE001
+            failures.append(f"{label}, λ0⁺={lam:.7g} {path}: without transitions: "
+                            f"{type(err).__name__}: {err}")
+            continue
+        gap = abs(float(cheap.contact_force) - values[0])
+        if cheap.case != eq.case or not gap <= 1e-8 * max(1.0, abs(values[0])):
+            failures.append(f"{label}, λ0⁺={lam:.7g} {path}: without transitions case "
+                            f"{cheap.case} (F gap {gap:.1e}), with them case {eq.case}")
 
 
 # ------------------------------------------------------------------ continuation never skips
