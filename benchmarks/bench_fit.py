@@ -10,7 +10,12 @@
   against `fit_joint` (one Levenberg–Marquardt solve over everything), at N and, for
   `fit_shared` alone, at 4 N.
 
-Usage: python benchmarks/bench_fit.py [--batch N] [--skip-batch] [--shared N]
+- robust against plain (issue 13): the default robust fit (`loss="cauchy"`: soft-L1 over the
+  cases, then Cauchy on the winner, error bars from the sandwich) against `loss="linear"` on
+  the same outlines (a clean case II wall, the same with 6 of 80 points mis-clicked by
+  150 µm, an open wall), warm; prints the ratios (target ≤ 1.5).
+
+Usage: python benchmarks/bench_fit.py [--batch N] [--skip-batch] [--shared N] [--robust-only]
 """
 
 import argparse
@@ -38,9 +43,13 @@ def main():
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--skip-batch", action="store_true")
     ap.add_argument("--shared", type=int, default=0)
+    ap.add_argument("--robust-only", action="store_true")
     args = ap.parse_args()
     p = aj.AntherParams.lily()
     tr = aj.transitions(p)
+    robust_bench(p, tr)
+    if args.robust_only:
+        return
     out, _ = aj.synthetic_outline(p, 1.6, 2000.0, n=60, noise_um=3.0, rotation=0.7, seed=1,
                                   transitions=tr)
     for free in ("lambda_plus", "lambda_plus,phi,theta0"):
@@ -68,6 +77,33 @@ def main():
     print(f"batch of {args.batch}: first call {first:.1f} s, warm {warm:.1f} s "
           f"({warm / args.batch:.2f} s per outline); converged {sum(r.converged for r in rs)}; "
           f"{len(steps)} cases fitted, {np.mean(steps):.1f} Levenberg-Marquardt steps each")
+
+
+def robust_bench(p, tr, repeats=5):
+    """Warm time of the default robust fit over the plain least-squares fit, same outlines."""
+    good, _ = aj.synthetic_outline(p, 1.50, 2000.0, n=80, noise_um=3.0, rotation=0.6, seed=11,
+                                   transitions=tr)
+    rng = np.random.default_rng(2)
+    xy = good.xy.copy()
+    idx = rng.choice(np.arange(5, 75), 6, replace=False)
+    ang = rng.uniform(0, 2 * np.pi, 6)
+    xy[idx] += 150.0 * np.stack([np.cos(ang), np.sin(ang)], -1)
+    open_wall, _ = aj.synthetic_outline(p, 1.2, 2000.0, n=60, noise_um=3.0, rotation=-0.4,
+                                        seed=4, transitions=tr)
+    ratios = []
+    for label, out in (("clean case II wall", good), ("6 of 80 points mis-clicked", aj.Outline(xy)),
+                       ("open case III wall", open_wall)):
+        times = {}
+        for loss in ("linear", "cauchy"):
+            res, first, warm = timed(lambda: aj.fit_outline(out, 2000.0, p, loss=loss), repeats)
+            times[loss] = warm
+            print(f"  {label}, loss={loss}: warm {warm:.3f} s (first {first:.1f} s); case "
+                  f"{res.case}, lambda_plus {res.values['lambda_plus']:.4f} +/- "
+                  f"{res.stderr['lambda_plus']:.4f}, outliers {len(res.outliers)}, "
+                  f"adequate {res.adequate}")
+        ratios.append(times["cauchy"] / times["linear"])
+        print(f"robust / plain, {label}: {ratios[-1]:.2f}x (target <= 1.5)", flush=True)
+    print(f"robust / plain: median {np.median(ratios):.2f}x, max {np.max(ratios):.2f}x")
 
 
 def shared_bench(p, tr, n):

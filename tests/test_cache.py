@@ -26,3 +26,137 @@ def test_unwritable_directory_leaves_the_cache_off(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     assert _cache_dir({"ANTHERJAX_CACHE": str(blocker / "sub")}) == "None"
+
+
+# ------------------------------------------------------------------ exported programs
+import json
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from antherjax import cache
+
+TOY = textwrap.dedent("""
+    import json, jax.numpy as jnp, numpy as np
+    import antherjax
+    from antherjax.cache import Program
+
+    def spring(k, x, power):
+        return {"energy": 0.5 * k * x ** power, "force": (k * x, -k * x)}
+
+    prog = Program("test-spring", spring, static_argnums=(2,))
+    out = prog(np.float64(2.0), jnp.arange(3.0), 2)
+    print(json.dumps([prog.loaded, prog.built, np.asarray(out["energy"]).tolist(),
+                      np.asarray(out["force"][1]).tolist()]))
+""")
+
+
+SPRING = [[0.0, 1.0, 4.0], [-0.0, -2.0, -4.0]]
+
+
+def _run(code, cache_dir, timeout=300):
+    env = {**os.environ, "ANTHERJAX_CACHE": str(cache_dir)}
+    env.pop("ANTHERJAX_DEBUG", None)
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _fields(out):
+    assert out.returncode == 0, out.stderr
+    loaded, built, *values = json.loads(out.stdout.strip().splitlines()[-1])
+    return loaded, built, values
+
+
+def test_a_second_process_loads_the_program_instead_of_tracing(tmp_path):
+    first = _fields(_run(TOY, tmp_path))
+    second = _fields(_run(TOY, tmp_path))
+    assert first[:2] == (0, 1) and second[:2] == (1, 0)
+    assert first[2] == second[2] == SPRING
+    assert len(list((tmp_path / cache.EXPORT_SUBDIR).glob("test-spring-*.jaxexp"))) == 1
+
+
+@pytest.mark.parametrize("damage", [b"", b"garbage", None])
+def test_a_damaged_entry_is_rebuilt_with_a_one_line_notice(tmp_path, damage):
+    _fields(_run(TOY, tmp_path))
+    (entry,) = (tmp_path / cache.EXPORT_SUBDIR).glob("test-spring-*.jaxexp")
+    data = entry.read_bytes()
+    entry.write_bytes(data[: len(data) // 2] if damage is None else damage)
+    out = _run(TOY, tmp_path)
+    loaded, built, values = _fields(out)
+    assert (loaded, built) == (0, 1) and values == SPRING
+    notice = [line for line in out.stderr.splitlines() if line.startswith("antherjax:")]
+    assert len(notice) == 1 and "rebuilding" in notice[0] and "Traceback" not in out.stderr
+    assert _fields(_run(TOY, tmp_path))[:2] == (1, 0)  # and the rebuilt entry is good
+
+
+def test_two_processes_racing_on_an_empty_cache_both_succeed(tmp_path):
+    env = {**os.environ, "ANTHERJAX_CACHE": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, "-c", TOY], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e for _, e in outs]
+    assert all(json.loads(o.strip().splitlines()[-1])[2:] == SPRING for o, _ in outs)
+    assert not list((tmp_path / cache.EXPORT_SUBDIR).glob(".*.tmp"))  # no half-written files
+    assert _fields(_run(TOY, tmp_path))[:2] == (1, 0)
+
+
+def test_the_equilibrium_loaded_in_a_fresh_process_equals_the_traced_one(tmp_path):
+    code = textwrap.dedent("""
+        import json
+        import antherjax as aj
+        from antherjax.analysis import equilibrium as E
+        eq = aj.equilibrium(aj.AntherParams.lily(), 1.6)
+        sh = eq.shape(11)
+        print(json.dumps([E._solve.loaded, E._solve.built, float(eq.contact_force),
+                          [float(v) for v in sh.x]]))
+    """)
+    first = _fields(_run(code, tmp_path))
+    second = _fields(_run(code, tmp_path))
+    assert first[:2] == (0, 1) and second[:2] == (1, 0)
+    assert first[2] == second[2]  # bit for bit
+    plain = _fields(_run(code, "off"))
+    assert plain[:2] == (0, 0) and plain[2] == first[2]
+
+
+def _spring(k, x, power):
+    return {"energy": 0.5 * k * x ** power}
+
+
+def test_traced_calls_run_the_jit_and_differentiate(tmp_path, monkeypatch):
+    monkeypatch.setenv("ANTHERJAX_CACHE", str(tmp_path))
+    prog = cache.Program("test-spring-traced", _spring, static_argnums=(2,))
+    grad = jax.grad(lambda k: prog(k, jnp.arange(3.0), 2)["energy"].sum())(2.0)
+    assert float(grad) == pytest.approx(2.5)
+    assert jax.jacfwd(lambda x: prog(2.0, x, 2)["energy"])(jnp.arange(3.0))[2, 2] == 4.0
+    assert prog.built == 0 and prog.loaded == 0  # nothing exported for traced calls
+    assert float(prog(2.0, jnp.arange(3.0), 2)["energy"][2]) == 4.0 and prog.built == 1
+
+
+def test_what_cannot_be_exported_falls_back_to_the_jit(tmp_path, monkeypatch):
+    monkeypatch.setenv("ANTHERJAX_CACHE", str(tmp_path))
+    monkeypatch.delenv("ANTHERJAX_DEBUG", raising=False)
+
+    def checked(x):
+        import equinox as eqx
+
+        return eqx.error_if(x, x < 0, "negative")
+
+    prog = cache.Program("test-checked", checked)
+    assert float(prog(jnp.float64(3.0))) == 3.0
+    assert prog.built == 0 and "host_callback" in " ".join(prog.failures.values())
+    with pytest.raises(Exception, match="negative"):  # the check still runs, through the jit
+        jax.block_until_ready(prog(jnp.float64(-1.0)))
+
+    opaque = cache.Program("test-opaque", lambda x, f: f(x), static_argnums=(1,))
+    assert float(opaque(jnp.float64(2.0), jnp.sqrt)) == pytest.approx(2.0 ** 0.5)
+    assert opaque.built == 0 and opaque.failures
+
+
+def test_the_cache_off_means_no_exports(monkeypatch):
+    monkeypatch.setenv("ANTHERJAX_CACHE", "off")
+    prog = cache.Program("test-off", _spring, static_argnums=(2,))
+    assert float(prog(2.0, jnp.arange(3.0), 2)["energy"][1]) == 1.0
+    assert prog.built == prog.loaded == 0

@@ -52,6 +52,7 @@ from .analysis.transitions import Transitions, transitions
 
 from .fit.joint import fit_joint
 from .fit.outline import Outline, read_outline
+from .fit.posterior import Posterior, sample_posterior
 from .fit.results import FitResult, Identifiability, JointFitResult
 from .fit.shared import fit_shared
 from .fit.single import fit_outline, fit_outlines
@@ -95,11 +96,13 @@ __all__ = [
     "Identifiability",
     "JointFitResult",
     "Outline",
+    "Posterior",
     "fit_joint",
     "fit_outline",
     "fit_outlines",
     "fit_shared",
     "read_outline",
+    "sample_posterior",
     "synthetic_outline",
 ]
 __version__ = "0.1.0"

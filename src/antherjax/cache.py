@@ -1,11 +1,16 @@
-"""JAX's persistent compilation cache for antherjax, on by default.
+"""What antherjax keeps across processes: JAX's compilation cache and exported programs.
 
 Importing antherjax points JAX's persistent compilation cache at `$ANTHERJAX_CACHE` (default
 `~/.cache/antherjax/jax`), so a program compiled once on a machine is loaded, not recompiled,
 by later processes: the second notebook kernel, the next CLI call. JAX caches *compilation*,
-not tracing; tracing the diffrax/optimistix programs is still paid once per process.
+not tracing, and tracing the diffrax/optimistix programs is most of a first call; so the
+solver's entry points are [`antherjax.cache.Program`][]s, which also keep their traced and
+lowered form (`jax.export`, in `$ANTHERJAX_CACHE/exported`): a later process deserialises it
+instead of tracing. The exports are keyed on antherjax's source, the JAX version and the
+static settings, so an upgrade or an edit never loads a stale program; a damaged entry is
+rebuilt with a one-line notice.
 
-This changes a process-wide JAX setting, like `jax_enable_x64`. Opt out with
+This changes a process-wide JAX setting, like `jax_enable_x64`. Opt out of both with
 `ANTHERJAX_CACHE=off` in the environment before importing antherjax. A cache directory that
 cannot be created (a read-only home) leaves the cache off rather than failing, and a directory
 the user already configured (`jax_compilation_cache_dir`) is left as it is.
@@ -13,9 +18,18 @@ the user already configured (`jax_compilation_cache_dir`) is left as it is.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
+import json
 import os
+import pickle
+import re
+import sys
+import tempfile
 
 import jax
+import jax.numpy as jnp
 
 #: Values of `$ANTHERJAX_CACHE` that turn the cache off.
 OFF = ("off", "0", "false", "no", "")
@@ -49,3 +63,282 @@ def enable_compilation_cache() -> str | None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
+
+
+# ------------------------------------------------------------------ exported programs
+# JAX's compilation cache skips compiling but not tracing, and tracing the diffrax/optimistix
+# programs is most of a fresh process's first call (5 s of the 6 s of a first equilibrium).
+# A `Program` therefore serialises its lowered StableHLO with `jax.export` the first time a
+# machine needs it; later processes deserialise it (no Python tracing at all) and compile it
+# through the compilation cache above.
+
+#: Files that hold the exported programs, under the cache directory.
+EXPORT_SUBDIR = "exported"
+_MAGIC = b"antherjax-export 1\n"
+_source_digest: str | None = None
+
+
+def _package_digest() -> str:
+    """A digest of antherjax's own source: an export of older code is never loaded."""
+    global _source_digest
+    if _source_digest is None:
+        root = os.path.dirname(os.path.abspath(__file__))
+        h = hashlib.sha256()
+        for folder, dirs, files in sorted(os.walk(root)):
+            dirs.sort()
+            for name in sorted(f for f in files if f.endswith(".py")):
+                path = os.path.join(folder, name)
+                h.update(os.path.relpath(path, root).encode())
+                with open(path, "rb") as fh:
+                    h.update(fh.read())
+        _source_digest = h.hexdigest()
+    return _source_digest
+
+
+def export_dir() -> str | None:
+    """The directory of the exported programs, or None when the cache is off."""
+    path = cache_dir()
+    return None if path is None else os.path.join(path, EXPORT_SUBDIR)
+
+
+def _environment() -> str:
+    import jaxlib
+
+    return json.dumps([
+        _package_digest(), jax.__version__, jaxlib.__version__, jax.default_backend(),
+        bool(jax.config.jax_enable_x64),
+    ])
+
+
+def _digest(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _notice(message: str) -> None:
+    print(f"antherjax: {message}", file=sys.stderr, flush=True)
+
+
+class Program:
+    """A jitted function whose concrete calls run a serialised `jax.export` of it.
+
+    Called with concrete arrays, a `Program` looks for the function's StableHLO in
+    [`antherjax.cache.export_dir`][], keyed on its name, its static arguments, the structure,
+    shapes and dtypes of the others, antherjax's source, the JAX and jaxlib versions, the
+    backend and `jax_enable_x64`. Found, it is deserialised and compiled (through the
+    compilation cache) without tracing any Python; missing, it is exported, written
+    atomically (two processes racing on an empty cache both succeed) and used. An entry that
+    cannot be read is rebuilt with a one-line notice on stderr, never an error.
+
+    Traced calls (inside `jit`, `grad`, `vmap`; but see `reverse`) and calls with the cache
+    off, or whose static arguments have no deterministic `repr`, run the plain `jax.jit` of
+    the function, so transformations behave exactly as without the cache. A function that
+    cannot be exported (for instance one with host callbacks, `eqx.error_if`, unless
+    `checks="nan"`) falls back
+    the same way; `failures` keeps why. Outputs may be any pytree whose nodes pickle
+    (equinox Modules, named tuples): their structure is stored beside the program.
+
+    **Arguments:**
+
+    - `name`: the file-name stem of the exported entries (one concept, e.g. `"equilibrium"`).
+    - `fn`: a pure function of arrays (and the static arguments), defined in antherjax
+      (its source is part of the key).
+    - `static_argnums`: as for `jax.jit`.
+    - `checks`: `"raise"` (default), or `"nan"` to export equinox's run-time checks
+      (`eqx.error_if`, host callbacks that cannot be serialised) as NaN outputs, for a
+      function whose caller has already checked on the host what they would check.
+    - `reverse`: also export the function's VJP, for calls traced by `jax.grad`/`jax.vjp`
+      (a second entry, built the first time a gradient is asked for); forward mode
+      (`jax.jvp`, `jax.jacfwd`) runs the jit as before. `jax.jacrev` or `vmap` *over* such a
+      gradient fails (JAX has no batching rule for an exported call), so antherjax's entry
+      points do not set it.
+    """
+
+    def __init__(self, name: str, fn, static_argnums=(), checks: str = "raise",
+                 reverse: bool = False):
+        self.name = name
+        self.checks = checks
+        self.reverse = reverse
+        self.fn = fn
+        self.static_argnums = tuple(sorted(static_argnums))
+        self.jitted = jax.jit(fn, static_argnums=self.static_argnums)
+        self.failures: dict = {}
+        self._calls: dict = {}
+        self.loaded = 0  # entries read from disk (for tests and benchmarks)
+        self.built = 0  # entries exported in this process
+        functools.update_wrapper(self, fn)
+
+    def __call__(self, *args):
+        folder = export_dir()
+        if folder is None:
+            return self.jitted(*args)
+        statics = tuple(args[i] for i in self.static_argnums)
+        dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
+        leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+        traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
+        if traced and not self.reverse:
+            return self.jitted(*args)
+        leaves = [jnp.asarray(leaf) for leaf in leaves]
+        avals = tuple((leaf.shape, str(leaf.dtype)) for leaf in leaves)
+        key = (traced, statics, treedef, avals)
+        call = self._calls.get(key)
+        if call is None:
+            call = self._calls[key] = self._prepare(folder, statics, treedef, avals, len(args),
+                                                    vjp=traced)
+        if call is False:
+            return self.jitted(*args)
+        if not traced:
+            return call(*leaves)
+        try:  # reverse mode (grad, vjp) runs the exported VJP; forward mode cannot
+            return call(*leaves)
+        except Exception:
+            return self.jitted(*args)
+
+    def _prepare(self, folder, statics, treedef, avals, n, vjp=False):
+        static_text = repr(statics)
+        what = json.dumps([self.name, static_text, str(treedef), avals] + (["vjp"] if vjp else []))
+        if re.search(r" at 0x[0-9a-fA-F]+", what):
+            self.failures[static_text] = "static arguments have no deterministic repr"
+            return False
+        environment = _environment()
+        stem = f"{self.name}{'-vjp' if vjp else ''}-{_digest(what)}"
+        path = os.path.join(folder, f"{stem}-{_digest(environment)}.jaxexp")
+        header = _MAGIC + json.dumps([what, environment]).encode() + b"\n"
+        entry = self._read(path, header)
+        if entry is None:
+            entry = self._export(statics, treedef, avals, static_text, n)
+            if entry is None:
+                return False
+            self._write(folder, stem, path, header, *entry, vjp_order=int(vjp))
+        exp, skeleton = entry
+        out_tree = jax.tree_util.tree_structure(skeleton, is_leaf=_is_hole)
+        run = jax.jit(exp.call)
+        return lambda *leaves: jax.tree_util.tree_unflatten(out_tree, run(*leaves))
+
+    def _read(self, path, header):
+        from jax import export
+
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read()
+        except FileNotFoundError:
+            return None
+        except OSError as err:
+            _notice(f"cannot read the cached program {path} ({err.strerror}); rebuilding it")
+            return None
+        try:
+            if not data.startswith(header):
+                raise ValueError("its key does not match")
+            body = data[len(header):]
+            size = int.from_bytes(body[:8], "little")
+            skeleton = pickle.loads(body[8:8 + size])
+            exp = export.deserialize(bytearray(body[8 + size:]))
+        except Exception as err:  # any damage: rebuild, never fail the user's call
+            _notice(f"the cached program {os.path.basename(path)} is unreadable "
+                    f"({type(err).__name__}); rebuilding it")
+            return None
+        self.loaded += 1
+        return exp, skeleton
+
+    def _export(self, statics, treedef, avals, static_text, n):
+        from jax import export
+
+        shapes = {}
+
+        def flat(*leaves):
+            dynamic = iter(jax.tree_util.tree_unflatten(treedef, leaves))
+            fixed = iter(statics)
+            out = self.fn(*[next(fixed) if i in self.static_argnums else next(dynamic)
+                            for i in range(n)])
+            # Outputs leave as a flat list; their structure (equinox Modules and named
+            # tuples included) is kept beside the program as a skeleton with holes.
+            out_leaves, out_tree = jax.tree_util.tree_flatten(out)
+            shapes["skeleton"] = jax.tree_util.tree_unflatten(out_tree, [_HOLE] * len(out_leaves))
+            return out_leaves
+
+        specs = [jax.ShapeDtypeStruct(shape, dtype) for shape, dtype in avals]
+        try:
+            with _runtime_checks(self.checks):
+                try:
+                    exp = export.export(jax.jit(flat))(*specs)
+                except ValueError as err:
+                    # LAPACK kernels (QR in the fits) carry no cross-version compatibility
+                    # guarantee; an entry is only ever loaded by the same jaxlib (it is in
+                    # the key), so that guarantee is not needed.
+                    targets = sorted(set(re.findall(r"custom_call @(\w+)", str(err))))
+                    if "no compatibility guarantees" not in str(err) or not targets:
+                        raise
+                    checks = [export.DisabledSafetyCheck.custom_call(t) for t in targets]
+                    exp = export.export(jax.jit(flat), disabled_checks=checks)(*specs)
+            skeleton = shapes["skeleton"]
+            pickle.loads(pickle.dumps(skeleton))  # fails now, not in the next process
+        except Exception as err:
+            self.failures[static_text] = f"{type(err).__name__}: {err}"
+            if os.environ.get("ANTHERJAX_DEBUG"):
+                raise
+            return None
+        self.built += 1
+        return exp, skeleton
+
+    def _write(self, folder, stem, path, header, exp, skeleton, vjp_order=0):
+        try:
+            payload = pickle.dumps(skeleton)
+            program = exp.serialize(vjp_order=vjp_order)
+        except Exception as err:
+            self.failures[stem] = f"{type(err).__name__}: {err}"
+            return
+        try:
+            os.makedirs(folder, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{stem}-", suffix=".tmp")
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(header)
+                fh.write(len(payload).to_bytes(8, "little"))
+                fh.write(payload)
+                fh.write(program)
+            os.replace(tmp, path)  # atomic: a reader sees no file or the whole of one
+            for old in os.listdir(folder):  # the same program of older source or JAX versions
+                if (old.startswith(stem + "-") and old.endswith(".jaxexp")
+                        and os.path.join(folder, old) != path):
+                    with contextlib.suppress(OSError):
+                        os.remove(os.path.join(folder, old))
+        except OSError:
+            pass  # a read-only cache: the program still runs, it is just not kept
+
+
+def program(name: str, static_argnums=(), checks: str = "raise", reverse: bool = False):
+    """Decorator form of [`antherjax.cache.Program`][]: `@program("family", static_argnums=(1,))`
+    where one would write `@functools.partial(jax.jit, static_argnums=(1,))`."""
+    return lambda fn: Program(name, fn, static_argnums, checks, reverse)
+
+
+@contextlib.contextmanager
+def _runtime_checks(mode: str):
+    """Trace with equinox's `EQX_ON_ERROR` set to `mode` (it is read when tracing)."""
+    if mode == "raise":
+        yield
+        return
+    import equinox._errors as errors  # the module global equinox reads at trace time
+
+    saved = errors.EQX_ON_ERROR
+    errors.EQX_ON_ERROR = mode
+    try:
+        yield
+    finally:
+        errors.EQX_ON_ERROR = saved
+
+
+class _Hole:
+    """Stands for an output array in a program's pickled output skeleton."""
+
+    def __reduce__(self):
+        return (_hole, ())
+
+
+def _hole():
+    return _HOLE
+
+
+_HOLE = _Hole()
+
+
+def _is_hole(x) -> bool:
+    return x is _HOLE

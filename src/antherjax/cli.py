@@ -131,8 +131,8 @@ def _cmd_figures(args) -> int:
 def _cmd_fit(args) -> int:
     import threading
 
-    from .fit.single import fit_outline
     from .fit.outline import read_outline
+    from .fit.single import fit_outline
 
     outline = read_outline(args.file, pixel_size_um=args.pixel_size)
     params = _params_from(args)
@@ -152,7 +152,7 @@ def _cmd_fit(args) -> int:
         res = fit_outline(
             outline, args.L0, params, free=args.free, lambda_plus=args.lambda_plus,
             cases=tuple(c.strip() for c in args.cases.split(",") if c.strip()),
-            mirror=mirror, progress=progress,
+            mirror=mirror, loss=args.loss, progress=progress,
         )
     finally:
         timer.cancel()
@@ -163,27 +163,72 @@ def _cmd_fit(args) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(6, 6))
-        res.plot(ax=ax)
+        fig = res.plot().figure
         fig.savefig(args.plot, dpi=150, bbox_inches="tight")
         plt.close(fig)
+    for text in res.warnings:
+        print(f"antherjax: warning: {text}", file=sys.stderr)
     if args.json:
         print(json.dumps(res.to_dict()))
     else:
         print(f"outline       {outline.source} ({outline.n} points, {outline.length_um:.0f} um)")
-        for name in res.names:
-            se = res.stderr[name]
-            se_txt = f"+/- {se:.3g}" if se is not None else "(not identifiable)"
-            label = "hydration lambda_plus" if name == "lambda_plus" else name
-            print(f"{label:22s}= {res.values[name]:.5g} {se_txt}")
-        print(f"case                  {res.case}  (stable: {res.stable})")
-        print(f"misfit (rms)          {res.rms_um:.3g} um")
-        print(f"converged             {res.converged}" + (f"  ({res.message})" if res.message else ""))
-        for note in res.identifiability.notes:
-            print(f"note: {note}")
+        print("\n".join(res.report_lines(L0_from="--L0" if args.L0 else "the file's L0_um")))
         if args.plot:
             print(f"plot                  {args.plot}")
     return 0 if res.converged else 3
+
+
+def _cmd_posterior(args) -> int:
+    from .fit.outline import read_outline
+    from .fit.posterior import check_counts, parse_priors, sample_posterior
+    from .fit.free import FreeMap
+
+    # Bad names, priors and counts fail here, before the file is read or anything compiles.
+    fmap = FreeMap.of(args.free)
+    parse_priors(fmap, args.prior or [])
+    check_counts(args.draws, args.chains, args.warmup, 16, 40)
+    outline = read_outline(args.file, pixel_size_um=args.pixel_size)
+    params = _params_from(args)
+    print(f"antherjax: point fit, then {args.chains} x {args.draws} NUTS draws "
+          "(the first run compiles, a few minutes)...", file=sys.stderr, flush=True)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the result's warnings are printed below
+        post = sample_posterior(
+            outline, args.L0, params, free=fmap.names, draws=args.draws, chains=args.chains,
+            seed=args.seed, warmup=args.warmup, prior=args.prior or None,
+            mirror=args.mirror == "yes", progress=not args.json)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        plt.close(post.plot(args.plot))
+    if args.json:
+        print(json.dumps(post.to_dict()))
+    else:
+        print(f"outline       {outline.source} ({outline.n} points), case {post.case}, "
+              f"noise {post.noise_um:.3g} um")
+        print(f"{'':14s}{'mean':>10s} {'sd':>9s} {'5%':>10s} {'95%':>10s} {'R-hat':>7s} "
+              f"{'ESS':>6s}   point fit")
+        for name in post.names:
+            q = post.summary[name]
+            v, se = post.laplace[name]
+            fit_txt = f"{v:.5g} +/- {se:.3g}" if se is not None else f"{v:.5g}"
+            print(f"{name:14s}{q['mean']:10.5g} {q['sd']:9.3g} {q['q05']:10.5g} "
+                  f"{q['q95']:10.5g} {q['rhat']:7.3f} {q['ess']:6.0f}   {fit_txt}")
+        for i, a in enumerate(post.names):
+            for j in range(i + 1, len(post.names)):
+                print(f"correlation   {a}, {post.names[j]}: {post.correlation[i, j]:+.3f}")
+        print(f"draws         {post.chains} x {post.draws} (warm-up {post.warmup}), "
+              f"{post.divergences} divergences, {post.time_s:.1f} s")
+        for note in post.warnings:
+            print(f"warning: {note}")
+        if args.plot:
+            print(f"plot          {args.plot}")
+    return 0
 
 
 def _cmd_stiffness(args) -> int:
@@ -409,19 +454,35 @@ def build_parser() -> argparse.ArgumentParser:
     p_fig.set_defaults(func=_cmd_figures)
 
 
-    p_fit = sub.add_parser("fit", help="fit the model to a traced wall outline (CSV or ROI)")
-    p_fit.add_argument("file", help="outline: CSV with header x,y (micrometres) or ImageJ .roi/.zip")
-    p_fit.add_argument("--L0", type=_finite_float, required=True, help="wall length, micrometres")
-    p_fit.add_argument("--free", default="lambda_plus", help="parameters to fit, comma-separated")
-    p_fit.add_argument("--lambda-plus", type=_finite_float, default=None,
-                       help="start value (free) or fixed value of lambda_plus")
-    p_fit.add_argument("--cases", default="I,II,III", help="configurations to try")
-    p_fit.add_argument("--mirror", choices=("no", "yes", "auto"), default="no")
-    p_fit.add_argument("--pixel-size", type=_finite_float, default=None,
-                       help="micrometres per pixel (ROI files, or CSV in pixels)")
-    p_fit.add_argument("--plot", default=None, help="write data over the fitted wall (PNG)")
-    _add_param_flags(p_fit)
+    from .fit.options import FIT_DESCRIPTION, FIT_HELP, add_fit_arguments
+
+    p_fit = sub.add_parser("fit", help=FIT_HELP, description=FIT_DESCRIPTION)
+    add_fit_arguments(p_fit, _finite_float, PRESETS)
     p_fit.set_defaults(func=_cmd_fit)
+
+    p_po = sub.add_parser("posterior", help="posterior of a traced wall's free parameters (NUTS; "
+                          "needs antherjax[posterior])")
+    p_po.add_argument("file", help="outline: CSV with header x,y (micrometres) or ImageJ .roi/.zip")
+    p_po.add_argument("--L0", type=_finite_float, required=True,
+                      help="the wall's reference length L0, micrometres")
+    p_po.add_argument("--free", default="lambda_plus,phi",
+                      help="parameters to sample, comma-separated (default lambda_plus,phi)")
+    p_po.add_argument("--draws", type=int, default=1000, help="kept draws per chain")
+    p_po.add_argument("--chains", type=int, default=2, help="chains (run together, vmapped)")
+    p_po.add_argument("--warmup", type=int, default=300,
+                      help="window-adaptation steps per chain (step size, dense mass matrix)")
+    p_po.add_argument("--seed", type=int, default=0, help="random seed (JAX PRNG)")
+    p_po.add_argument("--prior", action="append", default=None, metavar="NAME=LO:HI",
+                      help="prior range of a free parameter in its own units, e.g. phi=1:50 "
+                           "(log-uniform for alpha, beta, phi, lambda_minus, lambda_plus; "
+                           "uniform for kappa0, x0, theta0 [radians]); repeatable")
+    p_po.add_argument("--mirror", choices=("no", "yes"), default="no",
+                      help="the outline is the mirror locule")
+    p_po.add_argument("--pixel-size", type=_finite_float, default=None,
+                      help="micrometres per pixel (ROI files, or CSV in pixels)")
+    p_po.add_argument("--plot", default=None, help="write a corner plot (PNG)")
+    _add_param_flags(p_po)
+    p_po.set_defaults(func=_cmd_posterior)
 
     p_st = sub.add_parser("stiffness", help="bending stiffness D* from a weight-lifting load")
     p_st.add_argument("--load", type=_finite_float, required=True, help="newtons")

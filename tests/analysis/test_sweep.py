@@ -59,3 +59,17 @@ def test_sharded_over_two_cpu_devices_gives_the_same_answer(batch):
     assert run.returncode == 0, run.stderr[-2000:]
     sharded = np.array(json.loads(run.stdout.strip().splitlines()[-1]))
     np.testing.assert_allclose(sharded, sweep(batch, quantity="opening")["opening"], atol=1e-13)
+
+
+def test_transitions_sweep_matches_single_calls():
+    # Hysteresis, none (θ0 = 5π/6), and a wide locule whose release comes first (x0 = 0.6).
+    params = aj.AntherParams(theta0=np.array([2 * np.pi / 3, 5 * np.pi / 6, 2 * np.pi / 3]),
+                             x0=np.array([1 / 3, 1 / 3, 0.6]))
+    out = sweep(params, quantity="transitions")
+    assert out["ok"].all()
+    for i in range(3):
+        tr = aj.transitions(aj.AntherParams(theta0=float(params.theta0[i]), x0=float(params.x0[i])))
+        for key in ("opening", "snap_through", "fold", "release"):
+            a, b = float(out[key][i]), float(getattr(tr, key))
+            assert (np.isnan(a) and np.isnan(b)) or a == pytest.approx(b, abs=1e-10), (i, key)
+    assert np.isnan(out["snap_through"][2]) and out["fold"][1] == out["snap_through"][1]

@@ -1,11 +1,16 @@
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import antherjax as aj
+from antherjax.analysis.branches import UNTRUSTED
+from antherjax.analysis.transitions import transitions_of_vector
 from antherjax.solvers import shooting
-from antherjax.solvers.numerics import Numerics
+from antherjax.solvers.numerics import TRANSITIONS_DEFAULT, Numerics
+from antherjax.solvers.scan import FixedStep
 from helpers import central_difference
 
 # MODEL.md §5, thin formulation (printed to 4 decimals).
@@ -86,3 +91,85 @@ def test_plot_marks_every_transition(lily_transitions):
     expected = sorted(round(float(getattr(lily_transitions, k)), 4)
                       for k in ("opening", "snap_through", "fold", "release"))
     assert xs == expected
+
+
+# ------------------------------------------------------------- fixed-step samples, checked
+_STATIC = ("thin", TRANSITIONS_DEFAULT)
+_adaptive = jax.jit(lambda p, static: transitions_of_vector(p, static, fast=False),
+                    static_argnums=1)
+_fast = jax.jit(lambda p, static: transitions_of_vector(p, static, fallback=False),
+                static_argnums=1)
+KEYS = ("opening", "snap_through", "fold", "release")
+
+
+@pytest.mark.parametrize("overrides", [
+    {},                                       # hysteresis
+    {"theta0": 5 * np.pi / 6},                # none: the fold is the snap-through
+    {"x0": 0.6},                              # wide locule: the release comes first
+    {"x0": 0.02, "phi": 20.0},                # narrow, strongly coupled
+    {"alpha": 10.0, "beta": 1.0},             # soft
+    {"x0": 0.9},                              # never closes
+    {"formulation": "offset"},
+])
+def test_fixed_step_transitions_equal_the_adaptive_ones(overrides):
+    params = aj.AntherParams.lily(**overrides)
+    static = (params.formulation, TRANSITIONS_DEFAULT)
+    p = params.to_vector(0.0)
+    fast, ref = _fast(p, static), _adaptive(p, static)
+    assert int(fast.reason) != UNTRUSTED  # the checks passed: no fallback was needed
+    for key in KEYS:
+        a, b = float(getattr(fast, key)), float(getattr(ref, key))
+        if math.isfinite(b):
+            assert abs(a - b) < 1e-9, (key, a, b)
+        else:
+            assert (math.isnan(a) and math.isnan(b)) or a == b, (key, a, b)
+    assert bool(fast.converged) == bool(ref.converged) and int(fast.reason) == int(ref.reason)
+    assert bool(fast.hysteresis) == bool(ref.hysteresis)
+
+
+def test_untrusted_samples_take_the_adaptive_path(lily):
+    p = lily.to_vector(0.0)
+    coarse = FixedStep(steps=2)
+    reported = jax.jit(lambda q: transitions_of_vector(q, _STATIC, fallback=False,
+                                                       fixed=coarse))(p)
+    assert not bool(reported.converged) and int(reported.reason) == UNTRUSTED
+    fallen_back = jax.jit(lambda q: transitions_of_vector(q, _STATIC, fixed=coarse))(p)
+    ref = _adaptive(p, _STATIC)
+    assert bool(fallen_back.converged)
+    for key in KEYS:
+        assert float(getattr(fallen_back, key)) == pytest.approx(float(getattr(ref, key)),
+                                                                 abs=1e-12), key
+
+
+def test_sweep_values_skip_the_case_i_samples_only(lily, lily_transitions):
+    tr = jax.jit(lambda q: transitions_of_vector(q, _STATIC, case_i=False))(lily.to_vector(0.0))
+    for key in KEYS:
+        assert float(getattr(tr, key)) == pytest.approx(float(getattr(lily_transitions, key)),
+                                                        abs=1e-12)
+    assert np.all(np.asarray(tr.branches.contact) == 1.0)
+
+
+def test_case_i_samples_still_serve_equilibrium(lily, lily_transitions):
+    lam = 0.5 * (float(lily_transitions.snap_through) + float(lily_transitions.release))
+    with_tr = aj.equilibrium(lily, lam, transitions=lily_transitions)
+    alone = aj.equilibrium(lily, lam)
+    assert with_tr.case == alone.case == "I"
+    assert float(with_tr.contact_force) == pytest.approx(float(alone.contact_force), abs=1e-9)
+    assert float(with_tr.contact_s) == pytest.approx(float(alone.contact_s), abs=1e-9)
+
+
+def test_no_recompilation_across_parameter_values(lily):
+    aj.transitions(lily)  # warm
+    events = []
+
+    def listener(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            events.append(duration)
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        for phi, beta in [(5.1, 0.2), (4.8, 0.25), (6.0, 0.18)]:
+            aj.transitions(aj.AntherParams.lily(phi=phi, beta=beta))
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert events == []

@@ -62,3 +62,29 @@ def test_map_indices_scales_and_pack_unpack(lily):
     both = FreeMap.of("phi").join(FreeMap.of("lambda_plus"))
     assert both == FreeMap.of("phi,lambda_plus") and hash(both) == hash(FreeMap.of("phi,lambda_plus"))
     np.testing.assert_array_equal(FreeMap().set(p, np.zeros(3)), p)
+
+
+def test_wall_length_is_free_only_where_allowed():
+    import pytest
+
+    from antherjax.errors import ParameterError
+    from antherjax.fit.free import FreeMap
+
+    with pytest.raises(ParameterError, match="single-outline"):
+        FreeMap.of("lambda_plus,L0")
+    fm = FreeMap.of("lambda_plus,L0", length=True)
+    assert fm.has_length and fm.log == (True, True)
+    p = np.arange(1.0, 9.0)
+    z = fm.pack(p, 0.3, [0.1, 0.2], L0_um=1500.0)
+    np.testing.assert_allclose(z, [np.log(p[-1]), np.log(1500.0), 0.3, 0.1, 0.2])
+    assert fm.length(z, 99.0) == pytest.approx(1500.0)
+    assert FreeMap.of("lambda_plus").length(z, 99.0) == 99.0
+    # L0 is not a packed entry: set() leaves the packed vector's other entries alone.
+    z2 = z.copy()
+    z2[0] = np.log(1.7)
+    out = fm.set(p, z2)
+    np.testing.assert_allclose(out, np.r_[p[:-1], 1.7])
+    traced = np.asarray(jax.jit(fm.set)(jnp.asarray(p), jnp.asarray(z2)))
+    np.testing.assert_allclose(traced, out)
+    with pytest.raises(ParameterError, match="start value"):
+        fm.pack(p, 0.0, [0.0, 0.0])

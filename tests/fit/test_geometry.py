@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from antherjax.fit.geometry import (
-    circle_curvature, from_model_frame, kabsch, rotate, signed_distance, to_model_frame,
+    circle_curvature, curve_distance, from_model_frame, kabsch, rotate, signed_distance,
+    to_model_frame,
 )
 
 
@@ -55,3 +56,48 @@ def test_circle_curvature_sign_follows_the_turning_direction():
     arc = np.stack([4.0 * np.cos(t), 4.0 * np.sin(t)], -1)
     assert circle_curvature(arc) == pytest.approx(0.25, abs=1e-12)
     assert circle_curvature(arc[::-1]) == pytest.approx(-0.25, abs=1e-12)
+
+
+def _circle(n, radius=2.0, span=3.0):
+    th = np.linspace(0.0, span, n)
+    return jnp.asarray(radius * np.cos(th)), jnp.asarray(radius * np.sin(th))
+
+
+def test_curve_distance_is_the_exact_distance_to_the_smooth_wall():
+    # A coarse polyline (41 vertices) of a circle: the spline projection is exact to ~1e-6 of
+    # the radius, the polyline distance only to ~1e-3 (its chords cut the corners).
+    cx, cy = _circle(41)
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0.1, 2.9, 200)
+    rad = 2.0 + rng.normal(0.0, 0.05, 200)
+    q = jnp.asarray(np.stack([rad * np.cos(a), rad * np.sin(a)], -1))
+    d, s = (np.asarray(v) for v in curve_distance(q, cx, cy))
+    np.testing.assert_allclose(d, 2.0 - rad, atol=2e-6)  # inside the anticlockwise arc: left, +
+    np.testing.assert_allclose(s, a / 3.0, atol=1e-6)
+    assert np.abs(np.asarray(signed_distance(q, cx, cy)) - (2.0 - rad)).max() > 1e-4
+
+
+def test_curve_distance_is_smooth_in_the_wall():
+    # The curvature of Σd² in a wall parameter must not jump as feet cross vertices: the
+    # second difference of the polyline misfit does, the spline one does not.
+    cx, cy = _circle(21)
+    q = jnp.asarray(np.stack([2.1 * np.cos(np.linspace(0.2, 2.8, 30)),
+                              2.1 * np.sin(np.linspace(0.2, 2.8, 30))], -1))
+
+    def misfit(dist, shift):
+        d = dist(q + jnp.array([shift, 0.3 * shift]), cx, cy)
+        return float(jnp.sum((d[0] if isinstance(d, tuple) else d) ** 2))
+
+    shifts = np.linspace(0.0, 0.2, 81)
+    for dist, smooth in ((curve_distance, True), (signed_distance, False)):
+        f = np.array([misfit(dist, s) for s in shifts])
+        curv = np.diff(f, 2) / (shifts[1] - shifts[0]) ** 2
+        jumps = np.abs(np.diff(curv)).max() / np.abs(curv).mean()
+        assert (jumps < 0.01) if smooth else (jumps > 0.03)  # measured: 1.6e-4 and 0.074
+
+
+def test_curve_distance_gradient_is_the_normal_component():
+    cx, cy = _circle(41)
+    q = jnp.asarray([[1.5, 0.8], [0.1, 1.7]])
+    grad = jax.grad(lambda r: jnp.sum(curve_distance(q, r * cx, r * cy)[0]))(1.0)
+    assert float(grad) == pytest.approx(2 * 2.0, rel=1e-6)  # d = rR − |q|: ∂d/∂r = R each

@@ -46,8 +46,13 @@ def test_pixel_units_and_image_y_axis(tmp_path):
         ("x,y\n" + "".join(f"{i},{i * i}\n" for i in range(5)), "at least 10 points, got 5"),
         ("x,y\n" + "3,4\n" * 12, "degenerate outline"),
         ("x,y\n" + "".join(f"{i // 4},{i // 4}\n" for i in range(24)), "degenerate outline"),
-        ("a,b\n1,2\n", "expected the header 'x,y'"),
-        ("x,y\n1,2,3\n", "expected 2 values"),
+        ("a,b\n1,2\n", "no x and y columns in the header 'a,b'"),
+        ("x,y\n1,2,3\n", "expected 2 values separated by comma"),
+        ("x,y\n1,5,2,5\n", "decimal commas in a comma-separated file"),
+        ("x;y\n1,5,2,5\n", "expected 2 values separated by semicolon"),
+        ("1,2\n3,4\n", "no x and y columns in the header"),
+        ("x,y\n" + "".join(f"{i},{i * i}\n" for i in range(12)).replace("5,25", "5;25"),
+         "line 7: expected 2 values"),
         ("# only a comment\n", "empty outline file"),
     ],
 )
@@ -55,6 +60,34 @@ def test_bad_files_give_one_line_errors(tmp_path, text, match):
     with pytest.raises(InputError, match=match) as info:
         read_outline(_write(tmp_path, text))
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("sep", ["\t", ";"])
+def test_tab_and_semicolon_tables_with_decimal_commas(tmp_path, sep):
+    pts = _arc()
+    body = "".join(f"{x:.4f}{sep}{y:.4f}\n".replace(".", ",") for x, y in pts)
+    out = read_outline(_write(tmp_path, f"# L0_um: 1500\nX (µm){sep}Y (µm)\n" + body))
+    np.testing.assert_allclose(out.xy, pts, atol=1e-4)
+    assert out.metadata["L0_um"] == "1500"
+
+
+def test_imagej_results_table_index_column_and_y_down(tmp_path):
+    pts = _arc()
+    # Fiji's Results window saved as CSV: an unnamed index column, X and Y (and others).
+    text = " ,X,Y,Slice\n" + "".join(f"{i + 1},{x},{y},1\n" for i, (x, y) in enumerate(pts))
+    out = read_outline(_write(tmp_path, text))
+    np.testing.assert_allclose(out.xy, pts * np.array([1.0, -1.0]))  # image y points down
+    assert out.metadata["format"] == "ImageJ Results table"
+    # Tab-separated (Results.xls / .tsv), in pixels with --pixel-size.
+    text = " \tX\tY\n" + "".join(f"{i + 1}\t{x}\t{y}\n" for i, (x, y) in enumerate(pts))
+    out = read_outline(_write(tmp_path, text, "Results.xls"), pixel_size_um=0.5)
+    np.testing.assert_allclose(out.xy, pts * np.array([0.5, -0.5]))
+
+
+def test_extra_columns_and_unit_suffixes(tmp_path):
+    pts = _arc()
+    text = "id,x_um,y_um,note\n" + "".join(f"{i},{x},{y},ok\n" for i, (x, y) in enumerate(pts))
+    np.testing.assert_allclose(read_outline(_write(tmp_path, text)).xy, pts)
 
 
 def test_missing_file(tmp_path):

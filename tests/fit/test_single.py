@@ -1,4 +1,5 @@
-"""`fit_outline`: recovery of known parameters, error bars, identifiability, the CLI.
+"""`fit_outline`: recovery of known parameters, error bars, identifiability, the robust loss,
+the adequacy checks, L0 free, the CLI.
 
 Compilation dominates (≈ 20 s per forced case); the fits share one configuration (cases II
 and III, λ0⁺ free) through module- and session-scoped fixtures (tests/fit/conftest.py).
@@ -6,6 +7,7 @@ and III, λ0⁺ free) through module- and session-scoped fixtures (tests/fit/con
 
 import json
 
+import numpy as np
 import pytest
 
 import antherjax as aj
@@ -78,6 +80,123 @@ def test_cli_fit_json(tmp_path, capsys, lily, lily_transitions):
     assert data["case"] == "II" and data["converged"] is True
     assert abs(data["params"]["lambda_plus"]["value"] - 1.6) < 0.02
     assert plot.exists() and plot.stat().st_size > 1000
+
+
+@pytest.fixture(scope="module")
+def wall_150(lily, lily_transitions):
+    """A case II wall at λ0⁺ = 1.50 (80 points, 3 µm noise), and the same with 6 points
+    mis-clicked by 150 µm."""
+    good, _ = aj.synthetic_outline(lily, 1.50, L0, n=80, noise_um=3.0, rotation=0.6, seed=11,
+                                   transitions=lily_transitions)
+    rng = np.random.default_rng(2)
+    idx = np.sort(rng.choice(np.arange(5, 75), 6, replace=False))
+    ang = rng.uniform(0, 2 * np.pi, 6)
+    xy = good.xy.copy()
+    xy[idx] += 150.0 * np.stack([np.cos(ang), np.sin(ang)], -1)
+    return good, aj.Outline(xy), tuple(int(i) for i in idx)
+
+
+def test_misclicks_come_out_as_if_they_were_not_there(lily, wall_150):
+    good, bad, idx = wall_150
+    clean = aj.fit_outline(good, L0, lily, cases=CASES)
+    robust = aj.fit_outline(bad, L0, lily, cases=CASES)
+    without = aj.fit_outline(aj.Outline(np.delete(bad.xy, idx, axis=0)), L0, lily, cases=CASES)
+    se = without.stderr["lambda_plus"]
+    assert clean.adequate and clean.outliers == () and clean.loss == "cauchy"
+    assert robust.case == "II" and robust.converged and robust.adequate
+    assert robust.outliers == idx
+    # The estimate and its error bar are those of the outline without the mis-clicks: well
+    # inside one error bar (measured 0.21 se; plain least squares is 20 se off, 1.5527).
+    assert abs(robust.values["lambda_plus"] - without.values["lambda_plus"]) < 0.5 * se
+    # Measured: 0.0033 against 0.0027 (the weak sliding direction of a closed wall makes error
+    # bars of near-identical outlines differ by up to 2×; docs/fitting.md, "Calibrated?").
+    assert robust.stderr["lambda_plus"] == pytest.approx(se, rel=0.3)
+    assert abs(robust.values["lambda_plus"] - 1.50) < 3 * se
+    # Plain least squares is pulled away and says the model does not describe the outline.
+    plain = aj.fit_outline(bad, L0, lily, cases=CASES, loss="linear")
+    assert abs(plain.values["lambda_plus"] - 1.50) > 10 * se
+    assert plain.adequate is False and plain.warnings
+    d = robust.to_dict()
+    assert d["outliers"] == list(idx) and d["adequate"] is True and d["loss"] == "cauchy"
+    json.dumps(d)
+
+
+def test_tip_to_base_wrong_units_and_point_clouds(lily, wall_150):
+    good, _, _ = wall_150
+    ref = aj.fit_outline(good, L0, lily, cases=CASES)
+    rev = aj.fit_outline(aj.Outline(good.xy[::-1]), L0, lily, cases=CASES)
+    assert rev.case == "II" and rev.adequate
+    assert rev.values["lambda_plus"] == pytest.approx(ref.values["lambda_plus"], abs=1e-6)
+    assert any("tip to the base" in w for w in rev.warnings)
+    assert not any("tip to the base" in w for w in ref.warnings)
+    wrong_units = aj.fit_outline(aj.Outline(good.xy * 10), L0, lily, cases=CASES)
+    assert wrong_units.adequate is False
+    assert any("wrong units" in w for w in wrong_units.warnings)
+    cloud = aj.Outline(np.random.default_rng(2).uniform(0, 1000, (80, 2)))
+    res = aj.fit_outline(cloud, L0, lily, cases=CASES)
+    assert res.adequate is False and any("smooth curve" in w for w in res.warnings)
+
+
+def test_wall_length_free(lily, wall_150):
+    good, _, _ = wall_150
+    res = aj.fit_outline(good, 1800.0, lily, free=("lambda_plus", "L0"), cases=CASES)
+    assert res.names == ("lambda_plus", "L0") and res.converged and res.adequate
+    se_l, se_lam = res.stderr["L0"], res.stderr["lambda_plus"]
+    assert se_l is not None and 1.0 < se_l < 200.0
+    assert abs(res.values["L0"] - L0) < 3 * se_l
+    assert abs(res.values["lambda_plus"] - 1.50) < 3 * se_lam
+    assert res.L0_um == pytest.approx(res.values["L0"])
+    d = res.to_dict()
+    assert set(d["params"]["L0"]) == {"value", "stderr"}
+    # The wall is drawn at the fitted length: it passes through the data.
+    assert res.rms_um < 5.0
+    with pytest.raises(aj.ParameterError, match="L0"):
+        aj.fit_joint([good, good], L0, lily, shared=("L0",))
+
+
+def test_L0_from_the_outline_metadata(lily, wall_150):
+    good, _, _ = wall_150
+    with pytest.raises(aj.ParameterError, match="L0_um"):
+        aj.fit_outline(aj.Outline(good.xy), None, lily, cases=CASES)
+    tagged = aj.Outline(good.xy, metadata={"L0_um": "2000"})
+    res = aj.fit_outline(tagged, params=lily, cases=CASES)
+    assert res.L0_um == 2000.0 and res.case == "II"
+
+
+def test_cli_fit_reads_L0_from_the_file_and_prints_warnings(tmp_path, capsys, wall_150):
+    good, bad, idx = wall_150
+    path = tmp_path / "wall.csv"
+    aj.Outline(bad.xy).to_csv(path, metadata={"L0_um": 2000})
+    code = main(["fit", str(path), "--cases", "II,III", "--json"])
+    captured = capsys.readouterr()
+    assert code == 0
+    data = json.loads(captured.out)
+    assert data["outliers"] == list(idx) and data["adequate"] is True
+    assert "antherjax: warning: 6 of 80 points are outliers" in captured.err
+    plain = tmp_path / "plain.csv"
+    aj.Outline(good.xy).to_csv(plain)
+    code = main(["fit", str(plain), "--cases", "II,III"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "--L0" in err and "L0_um" in err and "\n" not in err
+    code = main(["fit", str(plain), "--L0", "1800", "--free", "lambda_plus,L0", "--cases",
+                 "II,III", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and abs(data["params"]["L0"]["value"] - 2000) < 3 * data["params"]["L0"]["stderr"]
+
+
+@pytest.mark.parametrize("text, match", [
+    ("x,y\n" + "1,2\n" * 3, "at least 10 points"),
+    ("x,y\n" + "3,4\n" * 12, "degenerate outline"),
+    ("x,y\n" + "1,2\n" * 5 + "nan,1\n" + "3,4\n" * 6, "not finite"),
+    ("x;y\n1,5;2;3\n", "line 2: expected 2 values separated by semicolon"),
+    ("# units: px\nx,y\n" + "".join(f"{i},{i * i}\n" for i in range(12)), "pixel_size_um"),
+])
+def test_cli_fit_bad_input_one_line(tmp_path, capsys, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    code = main(["fit", str(path), "--L0", "2000"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith("antherjax: error:") and match in err and "\n" not in err
 
 
 def test_cli_fit_bad_file_one_line(tmp_path, capsys):

@@ -31,3 +31,14 @@ def test_observed_information_is_gauss_newton_at_zero_residual(lily, lily_transi
     info = observed_information(z, fit.args, specs[2])
     gn = jac.T @ jac
     assert np.abs(info - gn).max() < 1e-5 * np.abs(gn).max()
+
+
+def test_notes_name_the_determined_combination_and_what_a_correlation_means():
+    from antherjax.fit.uncertainty import correlation_note, determined_combination
+
+    assert determined_combination(("lambda_plus", "phi")) == "Φ(λ0⁺ − λ0⁻)/(1 + β)"
+    assert "L0" in determined_combination(("lambda_plus", "L0"))
+    assert determined_combination(("phi", "lambda_plus[2]")) == "Φ(λ0⁺ − λ0⁻)/(1 + β)"
+    note = correlation_note("lambda_plus", "phi", -0.996)
+    assert "r = -0.996" in note and "Φ(λ0⁺ − λ0⁻)/(1 + β)" in note
+    assert "opposite way" in note and "fix one" in note

@@ -1,10 +1,24 @@
-"""The secant scan and the bracketed root estimate."""
+"""The continuation building blocks: scans, Newton with its Jacobian, extrema along a branch,
+the implicit tangent of a root found elsewhere, fixed-step shooting."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
-from antherjax.solvers.numerics import DEFAULT
-from antherjax.solvers.scan import bracket_root, secant_scan
+from antherjax.solvers import shooting
+from antherjax.solvers.implicit import implicit_root
+from antherjax.solvers.numerics import DEFAULT, integrate
+from antherjax.solvers.scan import (
+    bracket_root,
+    branch_extremum,
+    newton_jacobian,
+    refine_extremum,
+    rk4_end,
+    root_tangent,
+    secant_scan,
+    tangent_scan,
+)
 
 
 def _circle(u, q, static):
@@ -24,3 +38,77 @@ def test_bracket_root_is_the_linear_estimate():
     xs = jnp.array([0.0, 1.0, 2.0])
     values = jnp.array([1.0, 0.5, -0.5])
     assert float(bracket_root(xs, values, 2)) == 1.5
+
+
+def _branch(u, q, static):
+    # a² + b² = 1 with the coordinate c = q[-1] as the last row: a = c, b = sqrt(1 − c²).
+    return jnp.stack([u[0] ** 2 + u[1] ** 2 - 1.0, u[0] - q[-1]]), u
+
+
+def _hump(u, q, static):
+    # b = 1 − k (a − a*)², a = c: b is largest at c = a* = q[0], with d²b/dc² = −2k (k = q[1]).
+    return jnp.stack([u[1] - 1.0 + q[1] * (u[0] - q[0]) ** 2, u[0] - q[-1]]), u
+
+
+def test_newton_jacobian_returns_the_jacobian_at_the_root():
+    q = jnp.array([0.6])
+    u, jac, ok = newton_jacobian(_branch, ("thin", DEFAULT), jnp.array([0.5, 0.9]), q)
+    assert bool(ok)
+    np.testing.assert_allclose(np.asarray(u), [0.6, 0.8], atol=1e-12)
+    np.testing.assert_allclose(np.asarray(jac), [[1.2, 1.6], [1.0, 0.0]], atol=1e-10)
+
+
+def test_newton_jacobian_reports_failure():
+    starved = DEFAULT._replace(max_newton=1)
+    _, _, ok = newton_jacobian(_branch, ("thin", starved), jnp.array([0.1, 0.1]), jnp.array([0.6]))
+    assert not bool(ok)
+
+
+def test_tangent_scan_follows_a_branch_with_its_tangent():
+    coords = jnp.linspace(0.0, 0.9, 10)
+    us, dus, ok = tangent_scan(_branch, ("thin", DEFAULT), jnp.zeros(0), coords,
+                               jnp.array([0.0, 1.0]))
+    assert bool(ok)
+    c = np.asarray(coords)
+    np.testing.assert_allclose(np.asarray(us[:, 1]), np.sqrt(1 - c**2), atol=1e-10)
+    np.testing.assert_allclose(np.asarray(dus[:, 1]), -c / np.sqrt(1 - c**2), atol=1e-8)
+
+
+def test_branch_extremum_then_one_step_with_better_numerics():
+    # The "cheap" problem peaks at 0.3; the "better" one at 0.3 + 1e-4 with another curvature.
+    cheap, better = jnp.array([0.3, 2.0]), jnp.array([0.3001, 2.00002])
+    c, u, g_prime, ok = branch_extremum(_hump, ("thin", DEFAULT), cheap, jnp.array(0.25),
+                                        jnp.array([0.25, 0.99]), 0.0, 1.0, component=1)
+    assert bool(ok) and float(c) == pytest.approx(0.3, abs=1e-9)
+    assert float(g_prime) == pytest.approx(-4.0, rel=1e-6)
+    u_star, c_star, delta, ok = refine_extremum(_hump, ("thin", DEFAULT), better, c, u, g_prime,
+                                                component=1)
+    assert bool(ok) and float(delta) == pytest.approx(1e-4, rel=1e-4)
+    assert float(c_star) == pytest.approx(0.3001, abs=1e-8)
+    np.testing.assert_allclose(np.asarray(u_star), [0.3001, 1.0], atol=1e-8)
+
+
+def test_root_tangent_is_the_implicit_tangent():
+    def y_of(x, via_tangent):
+        q = jnp.stack([x])
+        if via_tangent:
+            u = jnp.array([0.6, 0.8])  # the root at x = 0.6, found "elsewhere"
+            return root_tangent(_branch, ("thin", DEFAULT), u, q)[1]
+        return implicit_root(_branch, ("thin", DEFAULT), jnp.array([0.5, 0.9]), q)[0][1]
+
+    for via in (True, False):
+        slope = jax.grad(lambda x, via=via: y_of(x, via))(0.6)
+        assert float(slope) == pytest.approx(-0.75, abs=1e-10)
+
+
+def test_rk4_matches_the_adaptive_integration():
+    import antherjax as aj
+
+    p = jnp.asarray(aj.AntherParams.lily().to_vector(1.7))
+    state0 = shooting.initial_state(p, jnp.array(-2.5))
+    exact, ok, _ = integrate(state0, p, jnp.array(3.2), jnp.zeros(()), jnp.array(1.0),
+                             formulation="thin", numerics=DEFAULT)
+    fixed = rk4_end(state0, p, jnp.array(3.2), jnp.array(1.0), "thin", 32)
+    assert bool(ok)
+    np.testing.assert_allclose(np.asarray(fixed), np.asarray(exact), atol=1e-5)
+    assert np.max(np.abs(np.asarray(fixed) - np.asarray(exact))) > 1e-12  # not the same method

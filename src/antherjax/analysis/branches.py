@@ -18,9 +18,12 @@ around the largest one by solving the augmented system $(x(1), m(1), \det J) = 0
 
 Samples are guesses and brackets, so they are solved at the cheap `GUESS_NUMERICS`; only the
 boundaries that decide a case (the tangency, the fold) are refined at the caller's numerics.
-[`antherjax.analysis.branches.locate`][] traces the whole family (for
-[`antherjax.transitions`][], the family cache and the diagrams);
-[`antherjax.analysis.branches.locate_near`][] only what one equilibrium at one λ0⁺ needs.
+[`antherjax.analysis.branches.locate`][] traces the whole family (for the family cache, the
+diagrams, and as the fallback of the next one);
+[`antherjax.analysis.branches.locate_fast`][] the same samples with fixed-step RK4, the
+tangency and the fold refined once and every decision checked (for [`antherjax.transitions`][]
+and sweeps: 4–6× cheaper); [`antherjax.analysis.branches.locate_near`][] only what one
+equilibrium at one λ0⁺ needs.
 """
 
 from __future__ import annotations
@@ -35,7 +38,10 @@ from ..model import rod
 from ..solvers import shooting
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import Numerics
-from ..solvers.scan import bracket_root, secant_scan
+from ..solvers.scan import (
+    FIXED_STEP, FixedStep, bracket_root, branch_extremum, contact_fixed, newton_jacobian,
+    refine_extremum, secant_scan, tangent_scan, tip_angle_fixed,
+)
 
 #: Samples along each branch; enough that every secant step converges for the presets and the
 #: stress-test ranges (tests/test_stress.py, `make stress`; the branches themselves are checked
@@ -77,7 +83,10 @@ REASONS = {
     4: "Newton continuation along the case II branch did not converge",
     5: "Newton continuation along the case I branch did not converge",
     6: "refining the case II fold did not converge",
+    7: "the fixed-step branch samples failed a check (the adaptive path was not run)",
 }
+#: The `reason` of a fixed-step location that must be redone with the adaptive path.
+UNTRUSTED = 7
 
 
 def _lambda_for_turning(p, psi):
@@ -173,14 +182,15 @@ def _case_ii_samples(p, free, static, n_case_ii):
     return tip_angles, ii, ok_ii
 
 
-def _case_i_samples(p, free, static, n_case_i, tangency):
+def _case_i_samples(p, free, static, n_case_i, tangency, fn=shooting.case_i_at_contact,
+                    solve=None):
     """Case I sampled in the contact point, from the tangency (s_c = 1) towards the release."""
     lam_release, sc_release = free["release"], free["release_contact"]
     sc_end = jnp.where(jnp.isfinite(lam_release), sc_release, 0.5)
     contacts = jnp.linspace(1.0, jnp.clip(sc_end, 0.05, 1.0), n_case_i)
     # Stop just short of the release itself, where F = 0 and the branch ends.
     contacts = contacts.at[-1].set(contacts[-2] + 0.98 * (contacts[-1] - contacts[-2]))
-    i_rows, ok_i = secant_scan(shooting.case_i_at_contact, static, p, contacts, tangency)
+    i_rows, ok_i = secant_scan(fn, static, p, contacts, tangency, solve=solve)
     return contacts, i_rows, ok_i
 
 
@@ -191,6 +201,11 @@ def fold_estimate(tip_angles, case_ii, k):
     parabola through three samples locates it, and (m0, F) follow by the same quadratic
     (Lagrange) interpolation. A start for the augmented fold solve, not the fold itself.
     """
+    return fold_angle_estimate(tip_angles, case_ii, k)[1]
+
+
+def fold_angle_estimate(tip_angles, case_ii, k):
+    """`(θ, row)`: the tip angle of the parabola's vertex and the row of `fold_estimate`."""
     n = tip_angles.shape[0]
     k = jnp.clip(k, 1, n - 2)
     x = jax.lax.dynamic_slice(tip_angles, (k - 1,), (3,))
@@ -207,7 +222,7 @@ def fold_estimate(tip_angles, case_ii, k):
         (xs - x0) * (xs - x2) / ((x1 - x0) * (x1 - x2)),
         (xs - x0) * (xs - x1) / ((x2 - x0) * (x2 - x1)),
     ])
-    return weights @ rows
+    return xs, weights @ rows
 
 
 def _first_maximum(lam_ii):
@@ -261,6 +276,117 @@ def locate(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I, *,
         fold, ok_fold = start, jnp.ones(())
     return _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
                      has_fold, ok_fold)
+
+
+#: Fixed-step samples are trusted only if refining the last one (the tangency) with the caller's
+#: numerics moves it by less than this (max norm on (m0, F, λ0⁺)); RK4 places it to ~1e-5 in
+#: (m0, F) and ~1e-7 in λ0⁺ over the stress ranges.
+SAMPLE_CHECK = 1e-3
+#: λ0⁺ of neighbouring samples must differ by more than this multiple of the samples' λ0⁺ error
+#: (as measured at the tangency) for their order — which decides whether there is a fold, and
+#: which sample is its first maximum — to count.
+ORDER_SAFETY = 100.0
+#: The fold found on the fixed-step branch is trusted only if the refinement moves its tip angle
+#: by less than this fraction of the sample spacing.
+FOLD_CHECK = 0.05
+
+
+def _fold_from_samples(p, static, fixed_static, tip_angles, ii, k):
+    """The fold: located on the fixed-step branch, then corrected once with `static`."""
+    n = tip_angles.shape[0]
+    kc = jnp.clip(k, 1, n - 2)
+    lo, hi = tip_angles[kc - 1], tip_angles[kc + 1]
+    theta0, row0 = fold_angle_estimate(tip_angles, ii, k)
+    theta, u, g_prime, ok = branch_extremum(tip_angle_fixed, fixed_static, p, theta0, row0,
+                                            lo, hi)
+    fold, _, delta, ok_full = refine_extremum(shooting.case_ii_at_tip_angle, static, p, theta,
+                                              u, g_prime)
+    spacing = tip_angles[1] - tip_angles[0]
+    trusted = ok & ok_full & (g_prime < 0.0) & (jnp.abs(delta) < FOLD_CHECK * spacing)
+    return fold, trusted
+
+
+def _no_family(free, tip_angles, n_case_i):
+    # No closed family (the free events say why, see `_assemble`): nothing to trace.
+    nan = jnp.full((3,), jnp.nan)
+    n = tip_angles.shape[0]
+    return (jnp.tile(nan, (n, 1)), jnp.ones(n_case_i), jnp.tile(nan, (n_case_i, 1)),
+            jnp.array(n - 1), nan, jnp.array(False), jnp.array(True))
+
+
+#: Case I samples decide nothing (they are equilibrium guesses, interpolated in λ0⁺ to ~1e-3):
+#: half the steps of the case II samples place them to ~1e-4, at half the cost.
+CASE_I_STEPS = 16
+
+
+def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I, *,
+                case_i: bool = True, fixed: FixedStep = FIXED_STEP):
+    r"""[`antherjax.analysis.branches.locate`][] from fixed-step samples, checked.
+
+    The same samples as `locate` (the same tip angles, contact points and secant predictor),
+    each solved with `fixed` (RK4 at equal steps, ~1e-7; `antherjax.solvers.scan`) instead of
+    adaptive integration — 5–10× cheaper. Then, with the numerics of `static`:
+
+    - the **tangency** is one Newton solve from the last sample; how far it moves measures the
+      samples' error $e$;
+    - the **fold**, if the samples have a maximum, is first located on the fixed-step branch
+      (secant on $g = d\lambda_0^+/d	heta(1)$, whose Jacobians the Newton solves give for free)
+      and then corrected by one solve there: $\delta = -g/g'$ (`refine_extremum`). λ0⁺ is
+      stationary at the fold, so its error is $O(\delta^2)$, and $(m_0, F)$ follow to
+      $O(\delta^2)$ too.
+
+    No case is chosen by luck: the result is trusted only if every solve converged, the
+    tangency moved by less than `SAMPLE_CHECK`, the λ0⁺ differences that decide whether there is
+    a fold (and where) exceed `ORDER_SAFETY`·$e$, and the fold correction is below `FOLD_CHECK`
+    of the spacing. Otherwise the caller must use `locate` ([`antherjax.transitions`][] does).
+
+    **Arguments:** as `locate`; `case_i=False` skips the case I samples (only equilibria reuse
+    them: the rows are then the tangency repeated and `contact` is 1); `fixed`, the fixed-step
+    settings (case I with at most `CASE_I_STEPS` steps).
+
+    **Returns:** `(branches, trusted)`: a [`antherjax.analysis.branches.ClosedBranches`][]
+    whose tangency (`case_ii[-1]`) and `fold` are refined with `static`, and whether to trust it.
+    """
+    p = jax.lax.stop_gradient(p)
+    fixed_static = (static[0], fixed)
+    free = free_arc_events(p, static)
+    family = (~free["never_closes"] & ~free["closed_at_start"] & free["tip_first"]
+              & (free["ok_open"] > 0))
+    tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
+    q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
+
+    def traced():
+        start = jnp.stack([0.0, 0.0, free["opening"]])
+        ii, _, ok_ii = tangent_scan(tip_angle_fixed, fixed_static, p, tip_angles, start)
+        u_tan, _, ok_tan = newton_jacobian(shooting.case_ii_at_tip_angle, static, ii[-1], q_tan)
+        moved = jnp.abs(u_tan - ii[-1])
+        # λ0⁺'s own error, plus a share of (m0, F)'s so that an error that happens to be small in
+        # λ0⁺ at the tangency does not vouch for the samples before it.
+        lam_error = moved[2] + 1e-2 * jnp.max(moved[:2])
+        k_fold, has_fold = _first_maximum(ii[:, 2])
+        # Every difference up to the first fall decides the order that `_first_maximum` read.
+        deciding = jnp.arange(n_case_ii - 1) <= k_fold
+        clear = jnp.abs(jnp.diff(ii[:, 2])) > ORDER_SAFETY * lam_error + 1e-12
+        ordered = jnp.all(clear | ~deciding)
+        fold, fold_ok = jax.lax.cond(
+            has_fold,
+            lambda: _fold_from_samples(p, static, fixed_static, tip_angles, ii, k_fold),
+            lambda: (u_tan, jnp.array(True)))
+        ii = ii.at[-1].set(u_tan)
+        if case_i:
+            coarse = (static[0], fixed._replace(steps=min(fixed.steps, CASE_I_STEPS)))
+            contacts, i_rows, ok_i = _case_i_samples(p, free, coarse, n_case_i, u_tan,
+                                                     fn=contact_fixed, solve="newton")
+        else:
+            contacts, i_rows, ok_i = jnp.ones(n_case_i), jnp.tile(u_tan, (n_case_i, 1)), True
+        trusted = ok_ii & ok_tan & (jnp.max(moved) < SAMPLE_CHECK) & ordered & fold_ok & ok_i
+        return ii, contacts, i_rows, k_fold, fold, has_fold, trusted
+
+    ii, contacts, i_rows, k_fold, fold, has_fold, trusted = jax.lax.cond(
+        family, traced, lambda: _no_family(free, tip_angles, n_case_i))
+    b = _assemble(free, tip_angles, ii, jnp.array(True), contacts, i_rows, jnp.array(True),
+                  k_fold, fold, has_fold, jnp.ones(()))
+    return b, trusted
 
 
 def _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold, has_fold,

@@ -28,7 +28,6 @@ the branch unstable.
 
 from __future__ import annotations
 
-import functools
 import sys
 import time
 
@@ -38,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ..cache import program
 from ..model import rod
 
 from ..solvers import shooting
@@ -61,7 +61,7 @@ def _residual_i(z, p, static):
 _RESIDUALS = {"II": _residual_ii, "I": _residual_i}
 
 
-@functools.partial(jax.jit, static_argnums=(3, 4))
+@program("continuation-correct", static_argnums=(3, 4))
 def _correct(z_pred, tangent, p, case: str, static):
     """Newton corrector on the pseudo-arclength system, then the new tangent and stability."""
     residual = _RESIDUALS[case]
@@ -210,7 +210,7 @@ def _arclength(case, z0, t0, p, static, *, stop, h0, h_max, h_min, progress, lab
             return zs, ends, dets
 
 
-@functools.partial(jax.jit, static_argnums=(2,))
+@program("continuation-free-arcs", static_argnums=(2,))
 def _free_arcs(p, lams, formulation):
     def tip(lam):
         return rod.free_arc_tip(p.at[rod.LAMBDA_PLUS].set(lam), formulation)
@@ -219,12 +219,12 @@ def _free_arcs(p, lams, formulation):
     return y
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("continuation-end", static_argnums=(2, 3))
 def _end_state(z, p, case, static):
     return _RESIDUALS[case](z, p, static)[1]
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("continuation-tangent", static_argnums=(2, 3))
 def _tangent_at(z, p, case, static):
     jac = jax.jacfwd(lambda v: _RESIDUALS[case](v, p, static)[0])(z)
     _, _, vt = jnp.linalg.svd(jac)

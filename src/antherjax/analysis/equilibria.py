@@ -9,7 +9,6 @@ select that runs every case's solve in every lane (`benchmarks/bench_sweep.py`).
 
 from __future__ import annotations
 
-import functools
 
 import equinox as eqx
 import jax
@@ -17,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
+from ..cache import program
 from ..errors import ConvergenceError, ParameterError
 from ..model import rod
 from ..model.constants import CASE_NAMES
@@ -76,7 +76,7 @@ class Equilibria(eqx.Module):
             return "Equilibria(<traced>)"
 
 
-@functools.partial(jax.jit, static_argnums=(3, 4, 5))
+@program("equilibria", static_argnums=(3, 4, 5))
 def _solve_many(p, lams, branches, formulation, path, numerics):
     if branches is None:
         branches = locate(p, (formulation, numerics), guesses=GUESS_NUMERICS)

@@ -16,7 +16,6 @@ equilibrium, differentiable in every parameter and λ0⁺ by implicit differenti
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Literal
 
@@ -24,8 +23,10 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
+from ..cache import Program, program
 from ..model import rod
 
 from ..solvers import shooting
@@ -202,7 +203,9 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
     return fields, branches.reason
 
 
-_solve = functools.partial(jax.jit, static_argnums=(2, 3, 4, 5))(equilibrium_of_vector)
+#: The compiled equilibrium: concrete calls run its serialised export (no tracing in a fresh
+#: process once the machine has exported it; [`antherjax.cache.Program`][]), traced ones its jit.
+_solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5))
 
 #: Branch-location failures of the coarse scan that the full `locate` may still trace.
 _SCAN_FAILURES = (4, 5)
@@ -288,10 +291,11 @@ def equilibrium(
 
 
 # ---------------------------------------------------------------------------- shapes
-@eqx.filter_jit
-def shape_at(eq: Equilibrium, s) -> Shape:
-    """The wall of `eq` at the reference arc lengths `s` (an array in [0, 1]), built by
-    [`antherjax.solvers.shooting.wall`][] (the construction the fits use too)."""
+# diffrax checks at run time that the save points increase (an equinox host callback, which
+# jax.export cannot serialise): `shape_at` checks them on the host instead, and the exported
+# program turns that check into NaN.
+@program("shape", checks="nan")
+def _shape_program(eq: Equilibrium, s) -> Shape:
     formulation = eq.params.formulation
     p = eq.params.to_vector(eq.lambda_plus)
     w = shooting.wall(
@@ -304,6 +308,17 @@ def shape_at(eq: Equilibrium, s) -> Shape:
     stretch, _ = rod.closure(p, tension, w.moment, formulation)
     return Shape(s=s, x=w.x, y=w.y, theta=w.theta, moment=w.moment, stretch=stretch,
                  tension=tension)
+
+
+def shape_at(eq: Equilibrium, s) -> Shape:
+    """The wall of `eq` at the reference arc lengths `s` (an increasing array in [0, 1]), built
+    by [`antherjax.solvers.shooting.wall`][] (the construction the fits use too)."""
+    if is_concrete(s):
+        values = np.asarray(s, dtype=float)
+        if (values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values))
+                or np.any(np.diff(values) < 0) or values[0] < 0 or values[-1] > 1):
+            raise ParameterError("shape_at needs arc lengths s: a 1-D increasing array in [0, 1]")
+    return _shape_program(eq, jnp.asarray(s))
 
 
 def _shape(eq: Equilibrium, n: int) -> Shape:

@@ -16,11 +16,11 @@ locates inline, so transformations stay correct.
 from __future__ import annotations
 
 import collections
-import functools
 
 import jax
 import numpy as np
 
+from ..cache import program
 from ..model.params import FIELDS, AntherParams, is_concrete
 from ..solvers.numerics import GUESS_NUMERICS, Numerics
 from .branches import ClosedBranches, locate
@@ -31,7 +31,7 @@ _families: collections.OrderedDict = collections.OrderedDict()
 _seen: collections.OrderedDict = collections.OrderedDict()
 
 
-@functools.partial(jax.jit, static_argnums=(1,))
+@program("family", static_argnums=(1,))
 def _locate(p, static) -> ClosedBranches:
     return locate(p, static, guesses=GUESS_NUMERICS)
 

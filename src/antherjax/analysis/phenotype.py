@@ -44,7 +44,6 @@ parameters it is evaluated for. The map of verdicts is drawn by
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import NamedTuple
@@ -55,6 +54,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ..cache import Program, program
 from ..errors import ConvergenceError, ParameterError
 from ..model import rod
 from ..model.cellscale import CellScale
@@ -163,10 +163,10 @@ def _opening_of_vector(p, dry, formulation: Formulation):
     return opening, never, ok, tip[0] / p[rod.X0]
 
 
-_opening_jit = jax.jit(_opening_of_vector, static_argnums=(2,))
+_opening_jit = Program("phenotype-opening", _opening_of_vector, static_argnums=(2,))
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("phenotype-openings", static_argnums=(2, 3))
 def _opening_batch(pmat, dry, batch_size, formulation):
     return jax.lax.map(lambda p: _opening_of_vector(p, dry, formulation), pmat,
                        batch_size=batch_size)

@@ -32,7 +32,6 @@ them if $\alpha_{\rm implied} = k^{-*}L_0^{*2}/D^* = \Phi L_0^*/(\beta h^*)$ equ
 
 from __future__ import annotations
 
-import functools
 import math
 
 import equinox as eqx
@@ -40,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..cache import program
 from ..model import rod
 
 from ..solvers import shooting
@@ -64,7 +64,7 @@ ASSUMPTIONS = (
 DEFAULT_ANTHER_LENGTH_M = 1e-2
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("stiffness-held-closed", static_argnums=(2, 3))
 def _held_closed(p, lams, formulation, numerics):
     """Case II (tips at x = 0) continued in λ0⁺ from the opening (F = m0 = 0) along `lams`."""
     static = (formulation, numerics)

@@ -4,13 +4,17 @@ r"""Batched evaluation over many parameter sets, on one device or sharded over a
 one common length $n$ (the parameter sets; scalars broadcast) and evaluates, for every set,
 
 - `"opening"`: the opening hydration λ0⁺ (II → III) — closed-form arcs only, no integration;
-- `"transitions"`: opening, snap-through, fold and release (the full branch tracing);
+- `"transitions"`: opening, snap-through, fold and release (the case II branch from
+  fixed-step samples, checked, with the adaptive tracing as the fallback of a set that fails a
+  check; no case I samples: [`antherjax.analysis.transitions.transitions_of_vector`][]);
 - `"equilibrium"`: the equilibrium at `lambda_plus` along `path` (F, m(0), s_c, y, case).
 
 **Batching.** `method="vmap"` vectorises the whole batch; on CPU an adaptive integration under
 `vmap` runs every lane for as many steps as the slowest lane needs, so `method="map"`
 (`jax.lax.map` over chunks of `batch_size`) can be faster for the integrating quantities —
-`benchmarks/bench_sweep.py` measures both.
+`benchmarks/bench_sweep.py` measures both. For `"transitions"` one set at a time (the default)
+is fastest: inside a chunk the conditionals (is there a fold, is the fallback needed) become
+selects and every set pays for every branch (`benchmarks/bench_transitions.py`).
 
 **Devices.** With several local devices (GPUs, or CPU devices from
 `XLA_FLAGS=--xla_force_host_platform_device_count=N`) the batch is padded to a multiple of the
@@ -35,6 +39,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .branches import REASONS, free_arc_events
 from .equilibrium import RESULTS, equilibrium_of_vector
+from ..cache import program
 from ..errors import ParameterError
 from ..solvers.numerics import DEFAULT, TRANSITIONS_DEFAULT, Numerics
 from ..model.params import FIELDS, AntherParams
@@ -60,7 +65,8 @@ def _one(p, quantity, static, path):
         reason = jnp.select([ev["never_closes"], ~ok], [1, 3], 0)
         return {"opening": ev["opening"], "ok": ok, "reason": reason}
     if quantity == "transitions":
-        tr = transitions_of_vector(p, static)
+        # A sweep keeps the four values only: no case I samples (equilibrium guesses).
+        tr = transitions_of_vector(p, static, case_i=False)
         reason = jnp.where(tr.converged, 0, jnp.where(tr.reason > 0, tr.reason, -1))
         return {
             "opening": tr.opening,
@@ -99,7 +105,7 @@ def failure_message(quantity: str, reason: int) -> str:
     return REASONS.get(reason) or "did not converge"
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2, 3, 4, 5))
+@program("sweep", static_argnums=(1, 2, 3, 4, 5))
 def _batched(pmat, quantity, static, path, method, batch_size):
     one = functools.partial(_one, quantity=quantity, static=static, path=path)
     if method == "vmap":

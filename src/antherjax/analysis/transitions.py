@@ -14,7 +14,6 @@ Gradients come from the implicit function theorem on those systems
 
 from __future__ import annotations
 
-import functools
 import math
 
 import equinox as eqx
@@ -22,10 +21,14 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
+from ..cache import program
 from ..solvers import shooting
-from .branches import REASONS, ClosedBranches, locate, release_kind, release_residual
+from .branches import (
+    REASONS, UNTRUSTED, ClosedBranches, locate, locate_fast, release_kind, release_residual,
+)
 from ..errors import ConvergenceError
 from ..solvers.implicit import implicit_root
+from ..solvers.scan import FIXED_STEP, FixedStep, root_tangent
 from ..solvers.numerics import GUESS_NUMERICS, TRANSITIONS_DEFAULT, Numerics
 from ..model.params import AntherParams, is_concrete
 
@@ -83,37 +86,72 @@ class Transitions(eqx.Module):
             return "Transitions(<traced>)"
 
 
-def transitions_of_vector(p, static) -> Transitions:
-    """The transitions of the packed parameter vector `p` (traceable; vmappable for sweeps)."""
-    # Samples at the cheap guess numerics; the tangency and the fold are refined here, once,
-    # at full accuracy (and differentiably), and written back into the branches.
+def _reference(p, static):
+    """The family from adaptive samples (`locate`), its tangency and fold refined by Newton on
+    their own systems: the robust path, taken whenever the fixed-step samples are not trusted."""
     b = locate(p, static, guesses=GUESS_NUMERICS, refine=False)
-    u_open, _, _, ok_open = implicit_root(shooting.opening, static, b.opening[None], p)
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
     u_tan, _, _, ok_tan = implicit_root(shooting.case_ii_at_tip_angle, static, b.case_ii[-1], q_tan)
-    u_fold, _, _, ok_fold = implicit_root(shooting.case_ii_fold, static, b.fold, p)
+
+    def refine_fold():
+        u, _, _, ok = implicit_root(shooting.case_ii_fold, static, b.fold, p)
+        return jnp.where(ok > 0, u, b.fold), ok > 0
+
+    fold, ok_fold = jax.lax.cond(b.has_fold, refine_fold, lambda: (b.fold, jnp.array(True)))
+    b = eqx.tree_at(lambda c: (c.case_ii, c.fold), b,
+                    (b.case_ii.at[-1].set(jnp.where(ok_tan > 0, u_tan, b.case_ii[-1])), fold))
+    return b, (ok_tan > 0) & ok_fold
+
+
+def transitions_of_vector(p, static, *, case_i: bool = True, fast: bool = True,
+                          fallback: bool = True, fixed: FixedStep = FIXED_STEP) -> Transitions:
+    """The transitions of the packed parameter vector `p` (traceable; use `jax.lax.map` for
+    batches: under `jax.vmap` the fallback below becomes a select and always runs).
+
+    With `fast` (default) the family comes from fixed-step samples, the tangency and the fold
+    refined once with `static` and checked ([`antherjax.analysis.branches.locate_fast`][]);
+    when a check fails, the adaptive path (`locate` and Newton on the augmented tangency and
+    fold systems; `fast=False` forces it) is taken instead — or, with `fallback=False`, the
+    result is reported unconverged with `reason` `branches.UNTRUSTED` for the caller to redo
+    with `fast=False` (so that a concrete call compiles the adaptive path only if ever needed).
+    `case_i=False` skips the case I samples, which only [`antherjax.equilibrium`][] reuses (a
+    sweep needs none); `fixed` sets the fixed-step samples.
+
+    Derivatives do not depend on how a point was located: the tangency and the fold carry the
+    implicit tangents of their defining systems ([`antherjax.solvers.scan.root_tangent`][]).
+    """
+    p_fixed = jax.lax.stop_gradient(p)
+    if fast and fallback:
+        b, trusted = locate_fast(p_fixed, static, case_i=case_i, fixed=fixed)
+        b, ok_refined = jax.lax.cond(trusted, lambda: (b, jnp.array(True)),
+                                     lambda: _reference(p_fixed, static))
+    elif fast:
+        b, ok_refined = locate_fast(p_fixed, static, case_i=case_i, fixed=fixed)
+        b = eqx.tree_at(lambda c: (c.ok, c.reason), b,
+                        (b.ok & ok_refined, jnp.where(ok_refined, b.reason, UNTRUSTED)))
+    else:
+        b, ok_refined = _reference(p_fixed, static)
+    u_open, _, _, ok_open = implicit_root(shooting.opening, static, b.opening[None], p)
+    q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
+    tangency = root_tangent(shooting.case_ii_at_tip_angle, static, b.case_ii[-1], q_tan)[2]
+    # The fold's tangent comes from the augmented system (x(1), m(1), det J) = 0, only where
+    # there is a fold (elsewhere that system is singular: no NaN in reverse mode).
+    fold = jax.lax.cond(b.has_fold,
+                        lambda: root_tangent(shooting.case_ii_fold, static, b.fold, p)[2],
+                        lambda: tangency)
     # Refine the release of the kind `locate` found (interior tangency, or the tip: s_c = 1).
     q_rel = release_kind(p, b.release_contact >= 1.0)
     u_rel, _, _, ok_rel = implicit_root(release_residual, static, b.release[None], q_rel)
-    fold = jnp.where(b.has_fold, u_fold[2], u_tan[2])
     release = jnp.where(jnp.isfinite(b.release), u_rel[0], jnp.inf)
     # Past the release the free arc is admissible again and the closed family has ended: a
     # snap-through or fold beyond it is not a physical transition.
-    snap = jnp.where(u_tan[2] < release, u_tan[2], jnp.nan)
+    snap = jnp.where(tangency < release, tangency, jnp.nan)
     fold = jnp.where(fold < release, fold, jnp.nan)
-    b = eqx.tree_at(
-        lambda c: (c.case_ii, c.fold),
-        b,
-        jax.lax.stop_gradient((
-            b.case_ii.at[-1].set(jnp.where(ok_tan > 0, u_tan, b.case_ii[-1])),
-            jnp.where(b.has_fold & (ok_fold > 0), u_fold, b.fold),
-        )),
-    )
     ok = (
         b.ok
         & (ok_open > 0)
-        & (ok_tan > 0)
-        & ((ok_fold > 0) | ~b.has_fold)
+        & ok_refined
+        & jnp.all(jnp.isfinite(b.case_ii[-1]))
         & ((ok_rel > 0) | ~jnp.isfinite(b.release))
     )
     return Transitions(
@@ -128,9 +166,10 @@ def transitions_of_vector(p, static) -> Transitions:
     )
 
 
-@functools.partial(jax.jit, static_argnums=(1,))
-def _transitions(p, static) -> Transitions:
-    return transitions_of_vector(p, static)
+# Concrete calls run the serialised export (no tracing in a later process; `cache.Program`).
+@program("transitions", static_argnums=(1, 2, 3))
+def _transitions(p, static, fast=True, fallback=True) -> Transitions:
+    return transitions_of_vector(p, static, fast=fast, fallback=fallback)
 
 
 def transitions(
@@ -147,7 +186,13 @@ def transitions(
 
     **Returns:** a [`antherjax.Transitions`][], differentiable in every field of `params`.
     """
-    tr = _transitions(params.to_vector(0.0), (params.formulation, numerics))
+    p, static = params.to_vector(0.0), (params.formulation, numerics)
+    # A concrete call redoes an untrusted fixed-step location with the adaptive path on the
+    # host (compiled only if ever needed); a traced one carries that fallback in its program.
+    concrete = is_concrete(p)
+    tr = _transitions(p, static, True, not concrete)
+    if concrete and int(tr.reason) == UNTRUSTED:
+        tr = _transitions(p, static, False, False)
     if throw:
         if is_concrete(tr.converged):
             if not bool(tr.converged):

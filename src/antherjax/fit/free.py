@@ -8,6 +8,10 @@ the others (κ̃0, x0, θ0) as they are. [`to_natural`][antherjax.fit.free.to_na
 [`to_fit`][antherjax.fit.free.to_fit] are the one implementation of that transform, on NumPy
 (host) and JAX (traced) arrays alike; a [`FreeMap`][antherjax.fit.free.FreeMap] carries the
 names, their indices into [`antherjax.AntherParams.to_vector`][] and their scales.
+
+The wall's reference length L0* (`"L0"`, µm) may be freed in single-outline fits: it is not
+an entry of the packed vector (its index is `LENGTH_INDEX`), it is fitted on a log scale and
+[`FreeMap.length`][antherjax.fit.free.FreeMap.length] reads it from z.
 """
 
 from __future__ import annotations
@@ -27,6 +31,10 @@ NAMES = FIELDS + ("lambda_plus",)
 LOG_SCALE = frozenset({"alpha", "beta", "phi", "lambda_minus", "lambda_plus"})
 #: The rigid placement's entries of z, after the free model parameters.
 PLACEMENT = ("rotation", "tx", "ty")
+#: The wall's reference length (µm): free in single fits, not a packed-vector entry.
+LENGTH = "L0"
+#: Its `FreeMap.index` entry (no packed-vector index).
+LENGTH_INDEX = -1
 
 
 def array_module(*arrays):
@@ -66,22 +74,39 @@ class FreeMap:
     log: tuple = ()
 
     @classmethod
-    def of(cls, free) -> "FreeMap":
+    def of(cls, free, *, length: bool = False) -> "FreeMap":
         """The map of `free`: a sequence of names or one comma-separated string; raises
-        [`antherjax.ParameterError`][] for an unknown or repeated name."""
+        [`antherjax.ParameterError`][] for an unknown or repeated name. `length`: `"L0"` may
+        be among them (single-outline fits)."""
         if isinstance(free, str):
             free = [f.strip() for f in free.split(",") if f.strip()]
         free = tuple(free)
+        allowed = NAMES + ((LENGTH,) if length else ())
         for name in free:
-            if name not in NAMES:
-                raise ParameterError(f"cannot fit {name!r}: choose from {', '.join(NAMES)}")
+            if name == LENGTH and not length:
+                raise ParameterError("cannot fit 'L0' here: the wall length is free only in "
+                                     "single-outline fits (fit_outline)")
+            if name not in allowed:
+                raise ParameterError(f"cannot fit {name!r}: choose from {', '.join(allowed)}")
         if len(set(free)) != len(free):
             raise ParameterError(f"free parameters repeated: {', '.join(free)}")
-        return cls(free, tuple(NAMES.index(n) for n in free), tuple(n in LOG_SCALE for n in free))
+        return cls(free, tuple(LENGTH_INDEX if n == LENGTH else NAMES.index(n) for n in free),
+                   tuple(n in LOG_SCALE or n == LENGTH for n in free))
 
     @property
     def size(self) -> int:
         return len(self.names)
+
+    @property
+    def has_length(self) -> bool:
+        return LENGTH in self.names
+
+    def length(self, z, L0_um):
+        """L0* (µm) at the fit coordinates z: from z when free, else `L0_um`. Traceable."""
+        if not self.has_length:
+            return L0_um
+        xp = array_module(z)
+        return xp.exp(z[self.names.index(LENGTH)])
 
     def join(self, other: "FreeMap") -> "FreeMap":
         """This map's names followed by `other`'s (e.g. shared then per-outline ones)."""
@@ -91,26 +116,34 @@ class FreeMap:
         """Natural values of the leading `size` entries of `z`."""
         return to_natural(z[: self.size], self.log)
 
-    def start(self, p):
-        """Fit coordinates of the free entries of the packed vector `p` (host)."""
+    def start(self, p, L0_um=None):
+        """Fit coordinates of the free entries of the packed vector `p` (and of L0* = `L0_um`
+        when it is free) (host)."""
         p = np.asarray(p, dtype=float)
-        return to_fit(p[list(self.index)], self.log)
+        if self.has_length and L0_um is None:
+            raise ParameterError("L0 is free: give its start value")
+        vals = [float(L0_um) if i == LENGTH_INDEX else p[i] for i in self.index]
+        return to_fit(np.array(vals, dtype=float), self.log)
 
     def set(self, p, z):
         """A copy of the packed vector `p` with the free entries set from the leading entries
-        of `z`. Traceable (JAX in, JAX out); NumPy in, NumPy out."""
+        of `z` (L0*, not a packed entry, is skipped). Traceable (JAX in, JAX out); NumPy in,
+        NumPy out."""
         xp = array_module(p, z)
-        if not self.size:
+        pos = [k for k, i in enumerate(self.index) if i != LENGTH_INDEX]
+        if not pos:
             return xp.array(p, dtype=float)
+        idx = [self.index[k] for k in pos]
         if xp is np:
             p = np.array(p, dtype=float)
-            p[list(self.index)] = self.natural(np.asarray(z, dtype=float))
+            p[idx] = self.natural(np.asarray(z, dtype=float))[pos]
             return p
-        return jnp.asarray(p).at[jnp.array(self.index)].set(self.natural(jnp.asarray(z)))
+        return jnp.asarray(p).at[jnp.array(idx)].set(self.natural(jnp.asarray(z))[jnp.array(pos)])
 
-    def pack(self, p, rotation, translation):
-        """z of a fit started at the packed vector `p` and the given placement (host)."""
-        return np.concatenate([self.start(p), [float(rotation)],
+    def pack(self, p, rotation, translation, L0_um=None):
+        """z of a fit started at the packed vector `p` (and L0* = `L0_um` when free) and the
+        given placement (host)."""
+        return np.concatenate([self.start(p, L0_um), [float(rotation)],
                                np.asarray(translation, dtype=float)])
 
     def unpack(self, z, p_base):

@@ -1,5 +1,6 @@
-r"""Plane geometry of the fit: rigid maps, the signed point-to-curve distance, weighted
-Kabsch/ICP placement, and the outline's own curvature.
+r"""Plane geometry of the fit: rigid maps, the signed point-to-curve distance (to a polyline,
+and to the smooth spline through it), weighted Kabsch/ICP placement, and the outline's own
+curvature.
 
 Points are arrays of shape (..., 2). The data→model map is $q = R(\varphi)\,d + t$ with
 $R(\varphi)$ the anticlockwise rotation by φ; [`rotate`][antherjax.fit.geometry.rotate] is the
@@ -8,12 +9,14 @@ one implementation of $R$, on NumPy (host) and JAX (traced) arrays alike.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..cache import program
 from .free import array_module
 
 
@@ -56,6 +59,77 @@ def signed_distance(q, cx, cy):
     return jnp.where(interior, perp, end)
 
 
+@functools.lru_cache(maxsize=8)
+def spline_operator(m: int) -> np.ndarray:
+    """The (m, m) matrix that maps m points, knots at unit spacing, to the second derivatives
+    of their not-a-knot cubic spline (host side, cached: a constant of the traced code)."""
+    a = np.zeros((m, m))
+    rhs = np.zeros((m, m))
+    for i in range(1, m - 1):
+        a[i, i - 1 : i + 2] = (1.0, 4.0, 1.0)
+        rhs[i, i - 1 : i + 2] = (6.0, -12.0, 6.0)
+    # Not-a-knot: the third derivative is continuous at the second and the penultimate knots.
+    a[0, :3] = (1.0, -2.0, 1.0)
+    a[-1, -3:] = (1.0, -2.0, 1.0)
+    return np.linalg.solve(a, rhs)
+
+
+def _segment(pts, mom, u):
+    """Spline point, first and second derivative at parameters u (one per point)."""
+    m = pts.shape[0]
+    j = jnp.clip(jnp.floor(u), 0, m - 2).astype(jnp.int32)
+    t = (u - j)[:, None]
+    p0, p1, m0, m1 = pts[j], pts[j + 1], mom[j], mom[j + 1]
+    s = 1.0 - t
+    c = s * p0 + t * p1 + ((s**3 - s) * m0 + (t**3 - t) * m1) / 6.0
+    dc = p1 - p0 + ((1.0 - 3.0 * s**2) * m0 + (3.0 * t**2 - 1.0) * m1) / 6.0
+    ddc = s * m0 + t * m1
+    return c, dc, ddc
+
+
+def curve_distance(q, cx, cy, newton: int = 4):
+    r"""Signed distance of points q (n, 2) to the *smooth* wall through the polyline (cx, cy),
+    + on its left, and the foot points' curve parameters in [0, 1].
+
+    The wall is the not-a-knot cubic spline through the vertices (C², knots at the vertices);
+    each point is projected onto it exactly: from its nearest polyline segment, `newton`
+    Newton steps on $(C(u) - q)\cdot C'(u) = 0$. Unlike the polyline distance (whose foot
+    jumps between segments, so its curvature in the parameters jumps), the distance is then a
+    smooth function of the wall and the point — what observed information by finite
+    differences needs. The foot is held fixed under differentiation (its first-order effect
+    vanishes at the exact foot); beyond an end the distance is to the end point.
+    """
+    m = cx.shape[0]
+    pts = jnp.stack([cx, cy], -1)
+    mom = jnp.asarray(spline_operator(int(m))) @ pts
+    qs, ps, ms = (jax.lax.stop_gradient(a) for a in (q, pts, mom))
+    a = ps[:-1]
+    ab = ps[1:] - a
+    ap = qs[:, None, :] - a[None]
+    t = jnp.clip(jnp.sum(ap * ab[None], -1) / jnp.sum(ab * ab, -1)[None], 0.0, 1.0)
+    d2 = jnp.sum((ap - t[..., None] * ab[None]) ** 2, -1)
+    j = jnp.argmin(d2, axis=1)
+    u = j + jnp.take_along_axis(t, j[:, None], axis=1)[:, 0]
+
+    def step(u, _):
+        c, dc, ddc = _segment(ps, ms, u)
+        e = c - qs
+        g = jnp.sum(e * dc, -1)
+        h = jnp.sum(dc * dc, -1) + jnp.sum(e * ddc, -1)
+        h = jnp.where(h > 0, h, jnp.sum(dc * dc, -1))
+        return jnp.clip(u - g / h, 0.0, m - 1.0), None
+
+    u, _ = jax.lax.scan(step, u, None, length=newton)
+    u = jax.lax.stop_gradient(u)
+    c, dc, _ = _segment(pts, mom, u)
+    e = q - c
+    cross = dc[:, 0] * e[:, 1] - dc[:, 1] * e[:, 0]
+    perp = cross / jnp.sqrt(jnp.sum(dc * dc, -1))
+    end = jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(jnp.sum(e * e, -1) + 1e-30)
+    interior = (u > 0.0) & (u < m - 1.0)
+    return jnp.where(interior, perp, end), u / (m - 1.0)
+
+
 def kabsch(w, src, dst):
     """Weighted 2-D Kabsch: rotation angle and translation with R src + t ≈ dst (closed form:
     the angle is atan2 of the weighted cross and dot sums of the centred pairs)."""
@@ -67,13 +141,15 @@ def kabsch(w, src, dst):
     return rot, cd - rotate(cs, rot)
 
 
-@jax.jit
+@program("fit-placement")
 def place_on_curves(data, w, curves):
     """Best rigid placement of one outline on each of a set of model curves, and its misfit.
 
-    Correspondence by arc length under three hypotheses — the outline covers the whole wall,
-    starts at the base, ends at the tip — refined by four ICP iterations (nearest model
-    vertex); the best hypothesis is kept. `data` (n, 2) centred, in L0 units; `w` (n,) weights
+    Correspondence by arc length under six hypotheses — the outline covers the whole wall,
+    starts at the base, ends at the tip, each for the outline traced base → tip and tip → base
+    — refined by four ICP iterations (nearest model vertex); the best hypothesis is kept (the
+    placement of a point set does not depend on its order, so an outline traced the wrong
+    way round is placed as well as the right one). `data` (n, 2) centred, in L0 units; `w` (n,) weights
     (0 on padding); `curves` (k, m, 2). **Returns:** weighted mean-square signed distance (k,),
     rotation (k,), translation (k, 2).
     """
@@ -85,8 +161,11 @@ def place_on_curves(data, w, curves):
         sm = jnp.concatenate([jnp.zeros(1),
                               jnp.cumsum(jnp.hypot(*jnp.diff(curve, axis=0).T))])
         length = sm[-1]
+        back = total - sd  # arc length from the last point: the outline traced tip → base
         hyps = jnp.stack([sd / total * length, jnp.clip(sd, 0.0, length),
-                          jnp.clip(length - (total - sd), 0.0, length)])
+                          jnp.clip(length - (total - sd), 0.0, length),
+                          back / total * length, jnp.clip(back, 0.0, length),
+                          jnp.clip(length - sd, 0.0, length)])
 
         def one_hyp(target):
             m = jnp.stack([jnp.interp(target, sm, curve[:, 0]),

@@ -11,7 +11,6 @@ Gauss–Newton step is ([`gn_step_negligible`][antherjax.fit.lm.gn_step_negligib
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import equinox as eqx
@@ -20,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ..cache import program
 from .curve import CaseState
 from .misfit import FAILED_RESIDUAL, MisfitSpec, Problem, ResidualArgs, anchored, jacobian, residual
 
@@ -72,9 +72,15 @@ class LMRun(NamedTuple):
     state: CaseState  # of floats
     success: bool  # optimistix converged and the last residual evaluation succeeded
     steps: int
+    d: np.ndarray  # unweighted signed distances (µm)
+    foot: np.ndarray  # foot points' reference arc length on the wall, in [0, 1]
+    L0_um: float  # the wall length (fitted when free)
+    last_ok: bool  # the residual evaluation at z succeeded
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+# checks="nan": the only run-time check is diffrax's on the save points, a fixed increasing
+# grid here (antherjax.cache.Program).
+@program("fit-lm", static_argnums=(2, 3), checks="nan")
 def _lm_core(z0, args, spec, settings):
     """Levenberg–Marquardt from z0: (z, success, steps)."""
     full = anchored(args, spec)
@@ -93,7 +99,8 @@ def run_lm(z0, args: ResidualArgs, spec: MisfitSpec, settings: LMSettings) -> LM
     jac, res = jacobian(z, args, spec)
     return LMRun(z=np.asarray(z), r=np.asarray(res.r), jac=np.asarray(jac), x=np.asarray(res.x),
                  y=np.asarray(res.y), state=CaseState(*(float(v) for v in res.state)),
-                 success=bool(success & res.ok), steps=int(steps))
+                 success=bool(success & res.ok), steps=int(steps), d=np.asarray(res.d),
+                 foot=np.asarray(res.foot), L0_um=float(res.L0_um), last_ok=bool(res.ok))
 
 
 def gn_step_negligible(jac, r, n, frac=0.05):

@@ -1,18 +1,22 @@
 r"""The misfit of one outline: its preparation and its weighted point-to-wall residual.
 
 The outline (µm, any placement) is centred, scaled by L0 and mapped into the model frame by
-a rigid motion (rotation φ, translation t) fitted jointly with the free model parameters. The
-residual of each traced point is its *signed distance to the model wall* (a polyline of
-`n_model` points, [`antherjax.fit.curve.case_wall`][]), in µm, times the square root of its
-weight: its share of the outline's length (`weights="arclength"`), so densely clicked stretches
-do not dominate. Point-to-curve distances need no point correspondences, so an outline that
-covers only part of the wall is fitted by the part it covers. Outlines are padded to a multiple
-of 32 points (weight 0) so that batches of similar sizes share one compilation.
+a rigid motion (rotation φ, translation t) fitted jointly with the free model parameters (and
+L0* itself when it is free). The distance of each traced point is its *signed distance to the
+model wall* — the smooth spline through the `n_model` wall points of
+[`antherjax.fit.curve.case_wall`][], projected onto exactly
+([`antherjax.fit.geometry.curve_distance`][]) — in µm. Its residual is that distance passed
+through the loss ([`robust`][antherjax.fit.misfit.robust]: $\tilde r = \operatorname{sign}(d)
+\sqrt{2\rho(d)}$, so that $\sum \tilde r^2 = 2\sum\rho$ and Levenberg–Marquardt minimises the
+robust cost), times the square root of the point's weight: its share of the outline's length
+(`weights="arclength"`), so densely clicked stretches do not dominate. Point-to-curve distances
+need no point correspondences, so an outline that covers only part of the wall is fitted by the
+part it covers. Outlines are padded to a multiple of 32 points (weight 0) so that batches of
+similar sizes share one compilation.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -20,15 +24,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..cache import program
 from ..errors import ParameterError
 from .curve import CaseState, WallSpec, case_wall, sensitivity
 from .free import FreeMap
-from .geometry import signed_distance, to_model_frame
+from .geometry import curve_distance, to_model_frame
 from .outline import Outline, validate_points
 
 #: Residual of a point where the equilibrium solve failed (per unit weight): large and constant,
 #: so Levenberg–Marquardt rejects the step; a residual this large marks a failed solve.
 FAILED_RESIDUAL = 1e3
+#: The losses: ρ(d) on a distance d (µm) with scale c; "linear" is plain least squares.
+LOSSES = ("linear", "soft_l1", "huber", "cauchy")
 
 
 # ----------------------------------------------------------------------------- the outline
@@ -84,18 +91,97 @@ def rms(r, prob: Problem) -> float:
     return float(np.sqrt(np.mean((r[: prob.n] / prob.sw[: prob.n]) ** 2)))
 
 
+# ----------------------------------------------------------------------------- the loss
+def check_loss(loss: str) -> str:
+    if loss not in LOSSES:
+        raise ParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    return loss
+
+
+def _ratio(x2, small, exact, series):
+    """`exact(x2)`, or its series where x2 is tiny (gradient-safe double where)."""
+    tiny = x2 < small
+    return jnp.where(tiny, series(x2), exact(jnp.where(tiny, 1.0, x2)))
+
+
+def robust(d, scale, loss: str):
+    r"""Signed residual $\tilde r = d\,g(d^2/c^2)$ with $\tilde r^2 = 2\rho(d)$ (traceable;
+    smooth in d except Huber's kink of ρ'' at |d| = c).
+
+    - `"linear"`: $\rho = d^2/2$;
+    - `"soft_l1"` (pseudo-Huber): $\rho = c^2(\sqrt{1 + d^2/c^2} - 1)$ — quadratic for
+      |d| ≪ c, linear (bounded influence c) for |d| ≫ c;
+    - `"huber"`: $\rho = d^2/2$ for |d| ≤ c, $c|d| - c^2/2$ beyond;
+    - `"cauchy"`: $\rho = \tfrac{c^2}{2}\log(1 + d^2/c^2)$ (redescending: far points lose their
+      influence altogether; not convex).
+    """
+    if loss == "linear":
+        return d
+    x2 = (d / scale) ** 2
+    if loss == "soft_l1":
+        g = jnp.sqrt(2.0 / (1.0 + jnp.sqrt(1.0 + x2)))
+    elif loss == "huber":
+        g = _ratio(x2, 1.0, lambda v: jnp.sqrt((2.0 * jnp.sqrt(v) - 1.0) / v),
+                   lambda v: jnp.ones_like(v))
+    else:
+        g = _ratio(x2, 1e-6, lambda v: jnp.sqrt(jnp.log1p(v) / v),
+                   lambda v: 1.0 - v / 4.0)
+    return d * g
+
+
+def influence(d, scale, loss: str) -> np.ndarray:
+    """ψ(d) = ρ'(d) (host side): what the sandwich covariance and the outlier weights use."""
+    d = np.asarray(d, dtype=float)
+    if loss == "linear":
+        return d
+    x2 = (d / scale) ** 2
+    if loss == "soft_l1":
+        return d / np.sqrt(1.0 + x2)
+    if loss == "huber":
+        return np.clip(d, -scale, scale)
+    return d / (1.0 + x2)
+
+
+def curvature(d, scale, loss: str) -> np.ndarray:
+    """ψ'(d) = ρ''(d) (host side)."""
+    d = np.asarray(d, dtype=float)
+    if loss == "linear":
+        return np.ones_like(d)
+    x2 = (d / scale) ** 2
+    if loss == "soft_l1":
+        return (1.0 + x2) ** -1.5
+    if loss == "huber":
+        return (x2 <= 1.0).astype(float)
+    return (1.0 - x2) / (1.0 + x2) ** 2
+
+
+def slope(d, scale, loss: str) -> np.ndarray:
+    """d r̃ / d d = ψ(d) / r̃(d) (host side; > 0): turns the Jacobian of the robust residual
+    into that of the plain distances."""
+    d = np.asarray(d, dtype=float)
+    if loss == "linear":
+        return np.ones_like(d)
+    rt = np.asarray(robust(jnp.asarray(d), scale, loss))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = influence(d, scale, loss) / rt
+    return np.where(np.abs(d) > 1e-12 * scale, out, 1.0)
+
+
 # ----------------------------------------------------------------------------- the residual
 class MisfitSpec(NamedTuple):
-    """The static part of a residual: the forced case's wall and the free-parameter map."""
+    """The static part of a residual: the forced case's wall, the free-parameter map and the
+    loss (one of `LOSSES`)."""
 
     wall: WallSpec
     free: FreeMap
+    loss: str = "linear"
 
 
 class ResidualArgs(NamedTuple):
     """The array part of a residual (a pytree): packed parameters that are not free
-    (`p_base`), the Newton anchor (`p_anchor`, `u_anchor`), the data and the weights.
-    `sens` (∂u/∂p at the anchor) is filled in by [`anchored`][antherjax.fit.misfit.anchored]."""
+    (`p_base`), the Newton anchor (`p_anchor`, `u_anchor`), the data (in units of `L0_um`)
+    and the weights, the loss scale (µm; unused by the linear loss). `sens` (∂u/∂p at the
+    anchor) is filled in by [`anchored`][antherjax.fit.misfit.anchored]."""
 
     p_base: jax.Array
     p_anchor: jax.Array
@@ -103,22 +189,27 @@ class ResidualArgs(NamedTuple):
     data: jax.Array
     sw: jax.Array
     L0_um: float
+    scale: float = 1.0
     sens: jax.Array | None = None
 
     @classmethod
-    def of(cls, p_base, p_anchor, u_anchor, prob: Problem, L0_um: float) -> "ResidualArgs":
+    def of(cls, p_base, p_anchor, u_anchor, prob: Problem, L0_um: float,
+           scale: float = 1.0) -> "ResidualArgs":
         return cls(jnp.asarray(p_base), jnp.asarray(p_anchor), jnp.asarray(u_anchor),
-                   jnp.asarray(prob.data), jnp.asarray(prob.sw), float(L0_um))
+                   jnp.asarray(prob.data), jnp.asarray(prob.sw), float(L0_um), float(scale))
 
 
 class Residual(NamedTuple):
     """A residual evaluation with what it computed on the way (the `aux` of the Jacobian)."""
 
-    r: jax.Array  # weighted signed distances (µm)
-    x: jax.Array  # the model wall
+    r: jax.Array  # weighted residuals (µm): sqrt(w) r̃(d)
+    x: jax.Array  # the model wall (model frame, L0 units)
     y: jax.Array
     state: CaseState
     ok: jax.Array  # the equilibrium solve converged and r is finite
+    d: jax.Array  # signed distances (µm), unweighted
+    foot: jax.Array  # the foot points' reference arc length s on the wall, in [0, 1]
+    L0_um: jax.Array  # the wall length used (fitted when free)
 
 
 def anchored(args: ResidualArgs, spec: MisfitSpec) -> ResidualArgs:
@@ -131,19 +222,25 @@ def anchored(args: ResidualArgs, spec: MisfitSpec) -> ResidualArgs:
 def residual_aux(z, args: ResidualArgs, spec: MisfitSpec):
     """(r, `Residual`) at the fit coordinates z, for anchored `args`."""
     p, rot, t = spec.free.unpack(z, args.p_base)
+    L0 = jnp.asarray(spec.free.length(z, args.L0_um), dtype=float)
     cx, cy, state, ok = case_wall(p, args.p_anchor, args.u_anchor, args.sens, spec.wall)
-    r = args.sw * signed_distance(to_model_frame(args.data, rot, t), cx, cy) * args.L0_um
+    data = args.data * (args.L0_um / L0) if spec.free.has_length else args.data
+    dist, foot = curve_distance(to_model_frame(data, rot, t), cx, cy)
+    d = dist * L0
+    r = args.sw * robust(d, args.scale, spec.loss)
     ok = ok & jnp.all(jnp.isfinite(r))
     # A failed Newton solve gives a large constant misfit: Levenberg–Marquardt rejects the step.
     r = jnp.where(ok, r, FAILED_RESIDUAL * jnp.maximum(args.sw, 1e-3))
-    return r, Residual(r, cx, cy, state, ok)
+    return r, Residual(r, cx, cy, state, ok, d, foot, L0)
 
 
 def residual(z, args: ResidualArgs, spec: MisfitSpec):
     return residual_aux(z, args, spec)[0]
 
 
-@functools.partial(jax.jit, static_argnums=2)
+# checks="nan": the only run-time check is diffrax's on the save points, a fixed increasing
+# grid here (antherjax.cache.Program).
+@program("fit-jacobian", static_argnums=(2,), checks="nan")
 def jacobian(z, args: ResidualArgs, spec: MisfitSpec):
     """The residual Jacobian at z (forward mode, through the Newton solve) and the
     `Residual` there."""

@@ -1,14 +1,18 @@
 r"""Traced locule-wall outlines: reading (CSV, ImageJ/Fiji ROI), validation, the `Outline` type.
 
 **CSV format.** A header line `x,y`, then one point per line in micrometres, ordered from the
-locule base to the wall tip. Placement and rotation are arbitrary (the fit estimates them).
-Lines starting with `#` are comments; `# key: value` lines are kept as metadata. Two keys
-are understood:
+locule base to the wall tip (an outline traced tip → base is detected and fitted the right
+way round). Placement and rotation are arbitrary (the fit estimates them). Also read: tab- or
+semicolon-separated tables, decimal commas (with those separators), extra columns (the ones
+named `x`/`X`/`x_um`/`X (µm)` and `y` … are used) and ImageJ/Fiji "Results" tables (an
+index column and `X`, `Y` headers: image coordinates, y down). Lines starting with `#` are
+comments; `# key: value` lines are kept as metadata. Keys understood:
 
 - `units: px` with `pixel_size_um: 0.65` — the coordinates are pixels; they are multiplied
   by the pixel size. (Default units: µm.)
 - `y_axis: down` — image convention (y grows downwards); y is negated on reading so that the
-  outline is not mirrored. (Default: `up`.)
+  outline is not mirrored. (Default: `up`; `down` for ImageJ Results tables.)
+- `L0_um: 2000` — the wall's reference length, used by the fit when none is given.
 
 **ROI files** (`.roi`, or a `.zip` of ROIs: the first polyline/polygon/freehand ROI is used)
 are read with `roifile`. ROI coordinates are pixels with y down, so `pixel_size_um` must be
@@ -23,8 +27,10 @@ Every problem with a file raises [`antherjax.errors.InputError`][] with a one-li
 
 from __future__ import annotations
 
+import csv
 import math
 import os
+import re
 
 import equinox as eqx
 import numpy as np
@@ -122,52 +128,100 @@ def _parse_float(text: str, where: str, lineno: int, column: str) -> float:
     return value
 
 
+#: Separators tried, in order, on the header line.
+SEPARATORS = (("\t", "tab"), (";", "semicolon"), (",", "comma"))
+#: A number written with a decimal comma ("1,5", "-0,25e3").
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+([eE][+-]?\d+)?$|^[+-]?\d+,\d*([eE][+-]?\d+)?$")
+#: Column names of an index column (ImageJ/Fiji's Results tables have an unnamed one).
+_INDEX_NAMES = ("", " ", "#", "index", "n", "no", "nr", "point")
+#: Columns that mark an ImageJ/Fiji Results table besides X and Y.
+_IMAGEJ_COLUMNS = {"area", "mean", "min", "max", "slice", "ch", "frame", "counter", "count",
+                   "xm", "ym", "length", "angle"}
+
+
+def _column_key(name: str) -> str:
+    """'X (µm)', 'x_um', ' Y ' → 'x', 'y'; other names lower-cased."""
+    key = re.sub(r"[\(\[].*?[\)\]]", "", name).strip().strip('"').strip().lower()
+    for suffix in ("_um", "_µm", "_px", " um", " µm"):
+        if key.endswith(suffix):
+            key = key[: -len(suffix)].strip()
+    return key
+
+
+def _split(line: str, sep):
+    if sep is None:
+        return line.split()
+    return [f.strip() for f in next(csv.reader([line], delimiter=sep))]
+
+
 def read_csv(path, *, pixel_size_um: float | None = None) -> Outline:
-    """Read the CSV outline format of this module's docstring."""
+    """Read a table of points: the CSV format of this module's docstring, and tables as users
+    export them — tab- or semicolon-separated, decimal commas (with a tab or semicolon
+    separator), extra columns, and ImageJ/Fiji "Results" tables (an index column, `X` and `Y`
+    headers; image coordinates, so y is taken to point down unless a `y_axis` line says
+    otherwise)."""
     name = os.path.basename(str(path))
     if not os.path.isfile(path):
         raise InputError(f"outline file not found: {path}")
     metadata: dict = {}
     points = []
-    header_seen = False
+    header = None
     try:
         with open(path, encoding="utf-8-sig") as fh:
             lines = fh.readlines()
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"cannot read outline file {path}: {err}") from None
+    expected = ("expected a header naming the x and y columns: 'x,y' (comma, tab or semicolon "
+                "separated) or an ImageJ/Fiji Results table with X and Y columns")
     for lineno, raw in enumerate(lines, start=1):
-        line = raw.strip()
-        if not line:
+        line = raw.rstrip("\r\n")
+        if not line.strip():
             continue
-        if line.startswith("#"):
-            body = line[1:].strip()
+        if line.lstrip().startswith("#"):
+            body = line.strip()[1:].strip()
             if ":" in body:
                 key, value = body.split(":", 1)
                 metadata[key.strip()] = value.strip()
             continue
-        fields = [f.strip() for f in line.split(",")]
-        if not header_seen:
-            if [f.lower() for f in fields[:2]] != ["x", "y"] or len(fields) != 2:
-                raise InputError(f"{name}, line {lineno}: expected the header 'x,y', got {line!r}")
-            header_seen = True
+        if header is None:
+            sep, sep_name = next(((c, n) for c, n in SEPARATORS if c in line),
+                                 (None, "whitespace"))
+            fields = _split(line, sep)
+            keys = [_column_key(f) for f in fields]
+            if "x" not in keys or "y" not in keys:
+                raise InputError(f"{name}, line {lineno}: no x and y columns in the header "
+                                 f"{line.strip()!r}; {expected}")
+            ix, iy = keys.index("x"), keys.index("y")
+            imagej = ("X" in [f.strip() for f in fields] and
+                      (keys[0] in _INDEX_NAMES or bool(_IMAGEJ_COLUMNS & set(keys))))
+            header = (sep, sep_name, len(fields), ix, iy, imagej)
             continue
-        if len(fields) != 2:
-            raise InputError(f"{name}, line {lineno}: expected 2 values 'x,y', got {len(fields)}")
-        points.append(
-            (_parse_float(fields[0], name, lineno, "x"), _parse_float(fields[1], name, lineno, "y"))
-        )
-    if not header_seen:
-        raise InputError(f"{name}: empty outline file (no 'x,y' header)")
+        sep, sep_name, width, ix, iy, _ = header
+        fields = _split(line, sep)
+        if len(fields) != width:
+            hint = (": decimal commas in a comma-separated file? save it with a semicolon or a "
+                    "tab as the separator" if sep == "," and len(fields) > width else "")
+            raise InputError(f"{name}, line {lineno}: expected {width} values separated by "
+                             f"{sep_name} as in the header, got {len(fields)}{hint}")
+        if sep != ",":
+            fields = [f.replace(",", ".") if _DECIMAL_COMMA.match(f) else f for f in fields]
+        points.append((_parse_float(fields[ix], name, lineno, "x"),
+                       _parse_float(fields[iy], name, lineno, "y")))
+    if header is None:
+        raise InputError(f"{name}: empty outline file (no header line); {expected}")
+    imagej = header[5]
+    if imagej:
+        metadata.setdefault("format", "ImageJ Results table")
     xy = np.array(points, dtype=np.float64).reshape(-1, 2)
     units = metadata.get("units", "um").lower()
-    if units in ("px", "pixel", "pixels"):
+    if units in ("px", "pixel", "pixels") or (imagej and pixel_size_um is not None):
         size = pixel_size_um if pixel_size_um is not None else metadata.get("pixel_size_um")
         if size is None:
             raise InputError(f"{name}: units are pixels but no pixel_size_um is given")
         xy = xy * _pixel_size(size, name)
     elif units not in ("um", "µm", "micrometre", "micrometres", "micron", "microns"):
         raise InputError(f"{name}: unknown units {units!r} (use 'um' or 'px')")
-    if metadata.get("y_axis", "up").lower() == "down":
+    if metadata.get("y_axis", "down" if imagej else "up").lower() == "down":
         xy = xy * np.array([1.0, -1.0])
     return Outline(xy, metadata=metadata, source=name)
 

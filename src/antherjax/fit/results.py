@@ -51,8 +51,15 @@ class FitResult(eqx.Module):
     of the symmetry line, lies in the data frame), `identifiability`, `candidates` (one dict
     per case tried), `stable` (whether the fitted configuration is the equilibrium the model
     reaches on a dehydration or rehydration path; `None` if not checked), `message`,
-    `n_points`, and for pictures, in the outline's own frame (µm): `data_um`, `wall_um`,
-    `mirror_wall_um` (the other locule) and `symmetry_um` (two points of the symmetry line).
+    `n_points`, and for pictures, in the outline's own frame (µm): `data_um`, `wall_um`
+    (from the base to the tip), `mirror_wall_um` (the other locule) and `symmetry_um` (two
+    points of the symmetry line). Then: `loss` (the loss fitted), `L0_um` (the wall's
+    reference length used: given, or fitted when `"L0"` is free), `outliers` (0-based indices
+    of the points more than 4 robust scales off the wall), `adequate` (the fit converged and
+    no check of `antherjax.fit.diagnostics` questions the model), `warnings` (sentences),
+    `diagnostics` (noise level, robust scale, length ratio, runs z, …), `residuals_um` (each
+    point's signed distance to the wall) and `foot_s` (where on the wall, s ∈ [0, 1], its
+    nearest point lies).
     """
 
     names: tuple
@@ -75,6 +82,14 @@ class FitResult(eqx.Module):
     wall_um: np.ndarray
     mirror_wall_um: np.ndarray
     symmetry_um: np.ndarray
+    loss: str = "linear"
+    L0_um: float = float("nan")
+    outliers: tuple = ()
+    adequate: bool = True
+    warnings: tuple = ()
+    diagnostics: dict = eqx.field(default_factory=dict)
+    residuals_um: np.ndarray | None = None
+    foot_s: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -91,24 +106,61 @@ class FitResult(eqx.Module):
             "identifiability": self.identifiability.to_dict(),
             "candidates": list(self.candidates),
             "message": self.message,
+            "loss": self.loss,
+            "L0_um": self.L0_um,
+            "outliers": [int(i) for i in self.outliers],
+            "adequate": bool(self.adequate),
+            "warnings": list(self.warnings),
+            "diagnostics": {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                            for k, v in self.diagnostics.items()},
         }
 
-    def plot(self, ax=None, *, title: str | None = None):
-        """Data (dots) over the fitted wall, its mirror image and the symmetry line (µm);
-        returns the Axes."""
+    def report_lines(self, L0_from: str = "given") -> list:
+        """The fit in lines of text (what `antherjax fit` prints)."""
+        lines = []
+        for name in self.names:
+            se = self.stderr[name]
+            se_txt = f"+/- {se:.3g}" if se is not None else "(not identifiable)"
+            label = {"lambda_plus": "hydration lambda_plus", "L0": "L0 (um)"}.get(name, name)
+            lines.append(f"{label:22s}= {self.values[name]:.5g} {se_txt}")
+        if "L0" not in self.names:
+            lines.append(f"L0 (um)               {self.L0_um:.5g} (fixed, from {L0_from})")
+        lines.append(f"case                  {self.case}  (stable: {self.stable})")
+        noise = self.diagnostics.get("noise_um")
+        lines.append(f"misfit (rms)          {self.rms_um:.3g} um  (loss: {self.loss}"
+                     + (f"; noise of the outline {noise:.3g} um)" if noise else ")"))
+        if self.outliers:
+            lines.append(f"outliers              {len(self.outliers)}: points "
+                         + ", ".join(str(i) for i in self.outliers) + " (0-based)")
+        lines.append(f"converged             {self.converged}"
+                     + (f"  ({self.message})" if self.message else ""))
+        lines.append(f"adequate              {self.adequate}"
+                     + ("" if self.adequate else "  (see the warnings)"))
+        lines += [f"note: {note}" for note in self.identifiability.notes]
+        return lines
+
+    def plot(self, ax=None, *, title: str | None = None, residual_ax=None):
+        """Data over the fitted wall (base and tip marked, outliers in another colour), its
+        mirror image and the symmetry line (µm), and a panel of the residuals along the wall;
+        with `ax` given, the residuals go to `residual_ax` (or are left out). Returns the
+        wall's Axes."""
         from ..plots.fit import plot_fit
 
-        return plot_fit(self, ax=ax, title=title)
+        return plot_fit(self, ax=ax, title=title, residual_ax=residual_ax)
 
     def __repr__(self) -> str:
         lines = [f"FitResult(case {self.case}, rms {self.rms_um:.3g} um, "
-                 f"converged={self.converged}, stable={self.stable}, n={self.n_points})"]
+                 f"converged={self.converged}, adequate={self.adequate}, "
+                 f"stable={self.stable}, n={self.n_points}, loss={self.loss})"]
         for n in self.names:
             se = self.stderr[n]
             se_txt = f"± {se:.3g}" if se is not None else "(not identifiable)"
             lines.append(f"  {n:13s} = {self.values[n]:.6g} {se_txt}")
         for note in self.identifiability.notes:
             lines.append(f"  note: {note}")
+        for text in self.warnings:
+            if text not in self.identifiability.notes:
+                lines.append(f"  warning: {text}")
         tried = []
         for c in self.candidates:
             if c.get("screened"):

@@ -14,9 +14,16 @@ For each outline:
    the wall crosses the symmetry line ([`antherjax.solvers.shooting.inadmissibility`][], the
    check and the 1e-8 slack of the equilibria). The admissible converged candidate with the
    smallest misfit wins; all are reported in `candidates`.
-4. **Error bars** of the winner from the observed information and identifiability
-   ([`antherjax.fit.uncertainty`][]); a note when a closed wall is covered only in part.
-5. **Stability** (optional): whether the fitted configuration is the equilibrium the model
+4. **Robust scale.** With a robust loss, every case is fitted with the loss scale c = k·σ̂
+   from the outline's own noise level σ̂ ([`antherjax.fit.diagnostics.outline_noise`][]),
+   with the convex soft-L1 loss when the loss asked for is the redescending Cauchy (the
+   default); the winner is then refitted (warm) with the loss asked for and c = k·s, s the
+   robust scale of its distances (for soft-L1 and Huber only when c is off by over 25 %).
+5. **Error bars** of the winner from the observed information of the (robust) cost and the
+   M-estimator's sandwich, and identifiability ([`antherjax.fit.uncertainty`][]); a note
+   when a closed wall is covered only in part.
+6. **Diagnostics** ([`antherjax.fit.diagnostics`][]): outliers, `adequate` and `warnings`.
+7. **Stability** (optional): whether the fitted configuration is the equilibrium the model
    reaches on a dehydration or rehydration path at the fitted parameters.
 
 The transitions are computed once per call, at the start parameters: they only place the
@@ -42,11 +49,16 @@ from ..model.params import FIELDS, AntherParams
 from ..solvers import shooting
 from ..solvers.numerics import DEFAULT, Numerics
 from .curve import CaseState, WallSpec
+from .diagnostics import FLOOR_REL, diagnose, outline_noise, robust_scale
 from .free import FreeMap
-from .geometry import coverage, from_model_frame, rotate
+from .geometry import from_model_frame, rotate
 from .library import Start, best_starts, build_library
 from .lm import LMRun, LMSettings, converged, run_lm
-from .misfit import MisfitSpec, Problem, ResidualArgs, outline_points, padded_size, prepare, rms
+from .misfit import (
+    MisfitSpec, Problem, ResidualArgs, check_loss, influence, outline_points, padded_size,
+    prepare, slope,
+)
+from .outline import Outline
 from .results import FitResult
 from .uncertainty import error_bars, observed_information
 
@@ -54,6 +66,13 @@ from .uncertainty import error_bars, observed_information
 PARTIAL = 0.9
 #: `refine` continues unconverged candidates whose misfit is within this factor of the best.
 COMPETITIVE = 3.0
+#: Loss scale c in units of the noise level: about 95 % efficiency on Gaussian tracing noise.
+SCALE_K = {"linear": 1.0, "soft_l1": 2.0, "huber": 1.345, "cauchy": 2.385}
+#: The winner is refitted with the scale of its own distances when it is off by this factor.
+RESCALE = 1.25
+#: Losses whose cases are first fitted with a convex one (a redescending loss is not convex:
+#: far from the optimum it would ignore the points it should move towards).
+START_LOSS = {"cauchy": "soft_l1"}
 
 
 class Setup(NamedTuple):
@@ -63,13 +82,16 @@ class Setup(NamedTuple):
     case_codes: tuple  # the cases to try, in the order given
     params: AntherParams  # start (and fixed) values
     tr: object  # the transitions of `params`, or None (no closed family: only case III)
-    L0_um: float
+    L0_um: float  # given (the start when L0 is free)
+    loss: str = "linear"
 
 
-def make_setup(L0_um, params, free, cases, lambda_plus, numerics) -> Setup:
+def make_setup(L0_um, params, free, cases, lambda_plus, numerics, loss="linear") -> Setup:
     """Validate the arguments shared by the outlines of a call and locate the transitions."""
-    free = FreeMap.of(free)
-    if not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um) and L0_um > 0):
+    free = FreeMap.of(free, length=True)
+    check_loss(loss)
+    if isinstance(L0_um, bool) or not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um)
+                                       and L0_um > 0):
         raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
     params = AntherParams.lily() if params is None else params
     codes = []
@@ -83,14 +105,14 @@ def make_setup(L0_um, params, free, cases, lambda_plus, numerics) -> Setup:
         tr = transitions(params, numerics=numerics)
     except ConvergenceError:
         tr = None  # no closed family at the start parameters: only case III can be started
-    return Setup(free, tuple(codes), params, tr, float(L0_um))
+    return Setup(free, tuple(codes), params, tr, float(L0_um), loss)
 
 
 def case_specs(setup: Setup, numerics: Numerics, n_model: int) -> dict:
     """The `MisfitSpec` of every case tried, and of case III (the curvature start needs its
     wall even when case III is not tried)."""
     return {case: MisfitSpec(WallSpec(case, setup.params.formulation, numerics, n_model),
-                             setup.free)
+                             setup.free, START_LOSS.get(setup.loss, setup.loss))
             for case in (*setup.case_codes, 3)}
 
 
@@ -111,6 +133,7 @@ class Verdict(NamedTuple):
     converged: bool
     admissible: bool
     note: str  # why it is inadmissible ("" if it is not)
+    score: float = math.nan  # √(mean r̃²) (µm): the loss's misfit, = rms for least squares
 
     @property
     def ok(self) -> bool:
@@ -118,8 +141,8 @@ class Verdict(NamedTuple):
 
     @property
     def rank(self) -> tuple:
-        """Sort key: admissible and converged first, then the smaller misfit."""
-        return (not self.ok, self.rms if math.isfinite(self.rms) else math.inf)
+        """Sort key: admissible and converged first, then the smaller (robust) misfit."""
+        return (not self.ok, self.score if math.isfinite(self.score) else math.inf)
 
 
 def admissibility_note(case: int, state: CaseState) -> str:
@@ -132,19 +155,39 @@ def admissibility_note(case: int, state: CaseState) -> str:
 
 
 def fit_case(start: Start, prob: Problem, setup: Setup, spec: MisfitSpec,
-             settings: LMSettings) -> CaseFit:
+             settings: LMSettings, scale: float = 1.0) -> CaseFit:
     """Levenberg–Marquardt of one outline with `spec`'s case forced, from a library start
-    (its parameters, placement and unknowns as the Newton anchor)."""
-    z0 = setup.free.pack(start.p, start.rotation, start.translation)
-    args = ResidualArgs.of(start.p, start.p, start.u, prob, setup.L0_um)
+    (its parameters, placement and unknowns as the Newton anchor); `scale`: the loss scale
+    (µm)."""
+    z0 = setup.free.pack(start.p, start.rotation, start.translation, setup.L0_um)
+    args = ResidualArgs.of(start.p, start.p, start.u, prob, setup.L0_um, scale)
     run = run_lm(z0, args, spec, settings)
     return CaseFit(spec.wall.case, run, run.steps, args, start)
+
+
+def misfits(run: LMRun, prob: Problem) -> tuple:
+    """(rms of the distances, √mean r̃²) in µm over the real points; inf where the last
+    residual evaluation failed."""
+    n = prob.n
+    if not run.last_ok:
+        return math.inf, math.inf
+    sw = prob.sw[:n]
+    rt = np.where(sw > 0, run.r[:n] / np.where(sw > 0, sw, 1.0), run.d[:n])
+    return float(np.sqrt(np.mean(run.d[:n] ** 2))), float(np.sqrt(np.mean(rt**2)))
 
 
 def judge(fit: CaseFit, prob: Problem) -> Verdict:
     """Misfit, convergence and admissibility of a forced-case fit."""
     note = admissibility_note(fit.case, fit.run.state)
-    return Verdict(rms(fit.run.r, prob), converged(fit.run, prob), not note, note)
+    rms_um, score = misfits(fit.run, prob)
+    return Verdict(rms_um, converged(fit.run, prob), not note, note, score)
+
+
+def loss_scale(setup: Setup, sigma: float) -> float:
+    """The loss scale c = k·max(σ, floor) (µm) for a noise level σ."""
+    floor = FLOOR_REL * setup.L0_um
+    sigma = sigma if math.isfinite(sigma) else floor
+    return SCALE_K[setup.loss] * max(sigma, floor)
 
 
 def _to_outline_frame(points_model, rot, t, centre, L0_um, mirror):
@@ -190,39 +233,51 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
     run, case, free = best.run, best.case, setup.free
     z, state = run.z, run.state
     ok, why = verdict.ok, verdict.note
-    k = free.size
+    k, n = free.size, prob.n
     vals = [float(v) for v in free.natural(z)]
-    cov, se, report = error_bars(run.jac, free.names, vals, free.log, prob.sw, run.r, prob.n,
-                                 ident_tol, information=information)
+    scale, loss = float(best.args.scale), setup.loss
+    # The sandwich of the M-estimator: the plain distances' Jacobian, ψ(d) as the residual,
+    # the robust cost's observed information (Gauss–Newton of r̃ where that is not usable).
+    d = np.where(prob.sw > 0, run.d, 0.0)
+    jac_d = run.jac / slope(d, scale, loss)[:, None]
+    cov, se, report = error_bars(jac_d, free.names, vals, free.log, prob.sw,
+                                 prob.sw * influence(d, scale, loss), n, ident_tol,
+                                 information=information, gauss_newton=run.jac.T @ run.jac)
     rot, t = float(z[k]), np.asarray(z[k + 1 : k + 3])
-    covered = coverage(prob.data[: prob.n], rot, t, run.x, run.y)
+    L0_fit = float(run.L0_um)
+    covered = float(np.ptp(run.foot[:n]))
+    warnings = []
     if covered < PARTIAL and case != 3:
-        report = eqx.tree_at(lambda rep: rep.notes, report, report.notes + (
-            f"the outline covers {covered:.0%} of the wall: error bars of closed (case "
-            f"{CASE_NAMES[case]}) walls traced in part are linearised and too narrow "
-            "(recovery study: 75-85 % coverage of nominal 95 % intervals)",))
+        text = (f"the outline covers {covered:.0%} of the wall: error bars of closed (case "
+                f"{CASE_NAMES[case]}) walls traced in part are linearised and too narrow "
+                "(recovery study: 75-85 % coverage of nominal 95 % intervals)")
+        report = eqx.tree_at(lambda rep: rep.notes, report, report.notes + (text,))
+        warnings.append(text)
     p_fit = free.set(best.start.p, z)
     lam_fit = float(p_fit[rod.LAMBDA_PLUS])
     try:
-        fitted = AntherParams(**{n: float(p_fit[i]) for i, n in enumerate(FIELDS)},
+        fitted = AntherParams(**{n_: float(p_fit[i]) for i, n_ in enumerate(FIELDS)},
                               formulation=setup.params.formulation)
     except ParameterError as err:
         fitted, ok, why = setup.params, False, f"fitted parameters are not physical: {err}"
     stable = None
     if check_stability and ok:
         stable = check_stable(fitted, lam_fit, case, state, numerics)
-    frame = dict(rot=rot, t=t, centre=prob.centre, L0_um=setup.L0_um, mirror=mirror)
+    frame = dict(rot=rot, t=t, centre=prob.centre, L0_um=L0_fit, mirror=mirror)
     cx, cy = run.x, run.y
     ytop = max(float(np.max(cy)), 0.0) * 1.1 + 0.05
     message = "" if ok else (why or "the optimiser did not converge")
     if stable is False:
         message = ("the fitted configuration is an unstable or unreachable equilibrium at the "
                    "fitted parameters")
+    data_um = outline_points(outline)
+    diag = diagnose(data_um, run.d[:n], run.foot[:n], cx, cy, L0_fit, converged=bool(ok),
+                    L0_given=setup.L0_um, L0_free=free.has_length)
     return FitResult(
         names=free.names,
         values=dict(zip(free.names, vals)),
-        stderr={n: (None if n in report.not_identifiable else float(se[i]))
-                for i, n in enumerate(free.names)},
+        stderr={n_: (None if n_ in report.not_identifiable else float(se[i]))
+                for i, n_ in enumerate(free.names)},
         covariance=cov,
         case=CASE_NAMES[case],
         rms_um=verdict.rms,
@@ -239,12 +294,38 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
         candidates=tuple(candidates),
         stable=stable,
         message=message,
-        n_points=prob.n,
-        data_um=outline_points(outline),
+        n_points=n,
+        data_um=data_um,
         wall_um=_to_outline_frame(np.stack([cx, cy], -1), **frame),
         mirror_wall_um=_to_outline_frame(np.stack([-cx, cy], -1), **frame),
         symmetry_um=_to_outline_frame(np.array([[0.0, -0.05], [0.0, ytop]]), **frame),
+        loss=loss,
+        L0_um=L0_fit,
+        outliers=diag.outliers,
+        adequate=bool(diag.adequate),
+        warnings=tuple(warnings) + diag.warnings + (
+            (message,) if stable is False else ()),
+        diagnostics=dict(diag.to_dict(), loss_scale_um=scale if loss != "linear" else None,
+                         coverage=covered),
+        residuals_um=np.asarray(run.d[:n], dtype=float),
+        foot_s=np.asarray(run.foot[:n], dtype=float),
     )
+
+
+def _rescaled(fit: CaseFit, prob: Problem, setup: Setup, spec: MisfitSpec,
+              settings: LMSettings) -> CaseFit:
+    """The winner refitted (warm) with the loss scale of its own distances, when the outline's
+    noise estimate put it more than `RESCALE` off, and with the final loss when the cases were
+    fitted with a convex start loss (`START_LOSS`); `spec` has the final loss."""
+    if setup.loss == "linear" or not fit.run.last_ok:
+        return fit
+    scale = loss_scale(setup, robust_scale(fit.run.d[: prob.n]))
+    old = float(fit.args.scale)
+    if 1.0 / RESCALE < scale / old < RESCALE and setup.loss not in START_LOSS:
+        return fit
+    args = fit.args._replace(scale=scale)
+    run = run_lm(fit.run.z, args, spec, settings)
+    return fit._replace(run=run, steps=fit.steps + run.steps, args=args)
 
 
 def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, refine, mirror,
@@ -253,6 +334,8 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
     starts = best_starts(prob, libs, setup.params, setup.tr, specs[3].wall,
                          from_curvature="lambda_plus" in setup.free.names and lam_given is None)
     L0 = setup.L0_um
+    scale = 1.0 if setup.loss == "linear" else loss_scale(setup, outline_noise(
+        outline_points(outline)))
     scan_rms = {c: math.sqrt(max(s.cost, 0.0)) * L0 for c, s in starts.items()}
     best_scan = min(scan_rms.values(), default=math.inf)
     entries, fits = {}, {}
@@ -269,12 +352,11 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
                                      f"> {screen:g} x the best case's {best_scan:.3g} um"}
             continue
         t_start = time.perf_counter()
-        fits[case] = fit_case(starts[case], prob, setup, specs[case], settings)
+        fits[case] = fit_case(starts[case], prob, setup, specs[case], settings, scale)
         say(f"case {name}: fitted in {time.perf_counter() - t_start:.2f} s "
-            f"(rms {rms(fits[case].run.r, prob):.3g} um)")
+            f"(rms {misfits(fits[case].run, prob)[0]:.3g} um)")
     for _ in range(refine):
-        misfit = {c: rms(f.run.r, prob) for c, f in fits.items()}
-        misfit = {c: v if math.isfinite(v) else math.inf for c, v in misfit.items()}
+        misfit = {c: misfits(f.run, prob)[1] for c, f in fits.items()}
         best_rms = min(misfit.values(), default=math.inf)
         todo = [c for c, f in fits.items()
                 if not converged(f.run, prob) and misfit[c] <= COMPETITIVE * best_rms]
@@ -287,29 +369,58 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
     best = None
     for case, fit in fits.items():
         verdict = judge(fit, prob)
-        entries[case] = {"case": CASE_NAMES[case], "rms": verdict.rms,
-                         "admissible": verdict.admissible, "converged": verdict.converged,
-                         "steps": fit.steps}
-        if verdict.note:
-            entries[case]["note"] = verdict.note
-        entries[case]["scan_rms"] = scan_rms[case]
         if best is None or verdict.rank < best[1].rank:
             best = (fit, verdict)
     if best is None:
         raise ConvergenceError("no case could be started for this outline "
                                "(no start equilibrium at the start parameters)")
+    final = specs[best[0].case]._replace(loss=setup.loss)
+    fit = _rescaled(best[0], prob, setup, final, settings)
+    fits[fit.case] = fit
+    for case, f in fits.items():
+        verdict = judge(f, prob)
+        entries[case] = {"case": CASE_NAMES[case], "rms": verdict.rms,
+                         "admissible": verdict.admissible, "converged": verdict.converged,
+                         "steps": f.steps}
+        if verdict.note:
+            entries[case]["note"] = verdict.note
+        entries[case]["scan_rms"] = scan_rms[case]
+        if case == fit.case:
+            best = (f, verdict)
     fit, verdict = best
-    info = observed_information(fit.run.z, fit.args, specs[fit.case])
+    info = observed_information(fit.run.z, fit.args, final)
     return _finish(outline, prob, fit, verdict, [entries[c] for c in setup.case_codes], setup,
                    mirror, ident_tol, check_stability, numerics, info)
 
 
+def length_from(outlines, L0_um):
+    """`L0_um`, or (when it is None) the `L0_um` line of the outlines' metadata."""
+    if L0_um is not None:
+        return L0_um
+    found = set()
+    for o in outlines:
+        meta = o.metadata if isinstance(o, Outline) else {}
+        if "L0_um" not in meta:
+            raise ParameterError("no wall length: give L0 (the wall's reference length in "
+                                 "micrometres; --L0 on the command line) or put a '# L0_um: "
+                                 "VALUE' line in the outline file")
+        try:
+            found.add(float(meta["L0_um"]))
+        except (TypeError, ValueError):
+            raise ParameterError(f"the outline's L0_um line is not a number: "
+                                 f"{meta['L0_um']!r}") from None
+    if len(found) != 1:
+        raise ParameterError("the outlines' L0_um lines differ: give L0_um")
+    return found.pop()
+
+
 def fit_outline(
     outline,
-    L0_um: float,
+    L0_um: float | None = None,
     params: AntherParams | None = None,
     *,
     free: Sequence[str] | str = ("lambda_plus",),
+    loss: str = "cauchy",
     lambda_plus: float | None = None,
     cases: Sequence[str] = ("I", "II", "III"),
     mirror: bool | str = False,
@@ -330,11 +441,20 @@ def fit_outline(
     **Arguments:**
 
     - `outline`: an [`antherjax.Outline`][] or an (n, 2) array of points (µm, base → tip).
-    - `L0_um`: the wall length $L_0^*$ in µm (sets the scale; not fitted).
+    - `L0_um`: the wall's reference length $L_0^*$ in µm — the length of the wall at the
+      reference state, *not* the traced length (which is about λ·L0*); it sets the scale.
+      `None`: the `L0_um` line of the outline's metadata. Fixed unless `"L0"` is in `free`,
+      when it is the start value.
     - `params`: fixed values of the parameters that are not free, and start values of those
       that are (default: the lily preset).
-    - `free`: names to fit (`AntherParams` fields and `"lambda_plus"`), e.g. `("lambda_plus",)`
-      or `"lambda_plus,phi"`.
+    - `free`: names to fit (`AntherParams` fields, `"lambda_plus"` and `"L0"`), e.g.
+      `("lambda_plus",)`, `"lambda_plus,phi"` or `("lambda_plus", "L0")`.
+    - `loss`: `"cauchy"` (default; robust and redescending: every case is fitted with the
+      convex soft-L1 loss, scale from the outline's own noise level, then the winner with the
+      Cauchy loss, scale from its robust residual scale — points far off the wall end up with
+      no influence), `"soft_l1"` (pseudo-Huber) or `"huber"` (bounded influence), or
+      `"linear"` (plain least squares). Error bars come from the matching sandwich
+      covariance; points more than 4 robust scales off the wall are reported in `outliers`.
     - `lambda_plus`: start value (free) or fixed value (not free) of λ0⁺; when free and `None`,
       each case starts from the member of the shape library (below) that fits the outline best.
     - `cases`: configurations to try; the admissible best fit wins (all are in `candidates`).
@@ -359,23 +479,25 @@ def fit_outline(
 
     **Returns:** a [`antherjax.FitResult`][].
     """
-    kwargs = dict(free=free, lambda_plus=lambda_plus, cases=cases, weights=weights,
+    L0_um = length_from([outline], L0_um)
+    kwargs = dict(free=free, loss=loss, lambda_plus=lambda_plus, cases=cases, weights=weights,
                   check_stability=check_stability, n_model=n_model, max_steps=max_steps, tol=tol,
                   ident_tol=ident_tol, numerics=numerics, max_newton=max_newton,
                   refine=refine, screen=screen, progress=progress)
     if mirror == "auto":
         results = [fit_outline(outline, L0_um, params, mirror=m, **kwargs) for m in (False, True)]
         ok = [r for r in results if r.converged] or results
-        return min(ok, key=lambda r: r.rms_um)
+        return min(ok, key=lambda r: (not r.adequate, r.rms_um))
     return fit_outlines([outline], L0_um, params, mirror=mirror, **kwargs)[0]
 
 
 def fit_outlines(
     outlines,
-    L0_um: float,
+    L0_um: float | None = None,
     params: AntherParams | None = None,
     *,
     free: Sequence[str] | str = ("lambda_plus",),
+    loss: str = "cauchy",
     lambda_plus: float | None = None,
     cases: Sequence[str] = ("I", "II", "III"),
     mirror: bool = False,
@@ -403,11 +525,12 @@ def fit_outlines(
     """
     if screen is not None and not (isinstance(screen, (int, float)) and screen >= 1):
         raise ParameterError(f"screen must be None or a factor >= 1, got {screen!r}")
-    setup = make_setup(L0_um, params, free, cases, lambda_plus, numerics)
-    say = progress or (lambda msg: None)
     outlines = list(outlines)
     if not outlines:
         raise ParameterError("no outlines to fit")
+    setup = make_setup(length_from(outlines, L0_um), params, free, cases, lambda_plus,
+                       numerics, loss)
+    say = progress or (lambda msg: None)
     n_pad = padded_size(max(len(outline_points(o)) for o in outlines))
     probs = [prepare(o, setup.L0_um, bool(mirror), weights, n_pad) for o in outlines]
     if not (isinstance(max_steps, int) and max_steps >= 1):

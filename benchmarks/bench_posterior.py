@@ -1,0 +1,86 @@
+"""Posterior speed and diagnostics (issue 13 item 5): prints measured figures; not a timed test.
+
+For each outline (default: the demo walls of data/demo), in one process:
+
+- the point fit `aj.fit_outline(..., free=FREE)`: first call (compiles) and warm (best of
+  `--repeats`);
+- `aj.sample_posterior(..., draws, chains)` (its own point fit included): first call and warm;
+- the ratio warm posterior / warm point fit (target <= 20 for 1000 draws x 2 chains of
+  (lambda_plus, phi)), R-hat, ESS, divergences, and the posterior next to the point fit's
+  Laplace error bars.
+
+Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
+       [--draws 1000] [--chains 2] [--repeats 2]
+"""
+
+import argparse
+import glob
+import os
+import time
+import warnings
+
+import antherjax as aj
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def best_of(fn, repeats):
+    t = time.perf_counter()
+    out = fn()
+    first = time.perf_counter() - t
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return out, first, best
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("files", nargs="*")
+    ap.add_argument("--L0", type=float, default=2000.0)
+    ap.add_argument("--free", default="lambda_plus,phi")
+    ap.add_argument("--draws", type=int, default=1000)
+    ap.add_argument("--chains", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=2)
+    args = ap.parse_args()
+    files = args.files or sorted(glob.glob(os.path.join(HERE, "..", "data", "demo", "*.csv")))
+    params = aj.AntherParams.lily()
+    free = tuple(args.free.split(","))
+    for path in files:
+        out = aj.read_outline(path)
+        name = os.path.basename(path)
+        res, fit_first, fit_warm = best_of(
+            lambda: aj.fit_outline(out, args.L0, params, free=free), args.repeats)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            post, post_first, post_warm = best_of(
+                lambda: aj.sample_posterior(out, args.L0, params, free=free, draws=args.draws,
+                                            chains=args.chains, seed=0), args.repeats)
+        print(f"{name}: case {post.case}; point fit first {fit_first:.1f} s, warm "
+              f"{fit_warm:.2f} s; posterior {args.chains} x {args.draws} first "
+              f"{post_first:.1f} s, warm {post_warm:.2f} s; ratio {post_warm / fit_warm:.1f}x")
+        print(f"  warm-up {post.warmup}/chain, step sizes "
+              f"{', '.join(f'{e:.2f}' for e in post.step_size)}, leapfrog/draw "
+              f"{post.leapfrog_per_draw:.1f}, acceptance {post.acceptance:.2f}, divergences "
+              f"{post.divergences}, noise {post.noise_um:.2f} um, model error "
+              f"{post.model_error:.2g} (log-likelihood)")
+        for n in post.names:
+            q = post.summary[n]
+            v, se = post.laplace[n]
+            se_txt = f"{se:.3g}" if se is not None else "n/a"
+            print(f"  {n:12s} posterior {q['mean']:.4f} sd {q['sd']:.3g} 90% [{q['q05']:.4f}, "
+                  f"{q['q95']:.4f}]  R-hat {q['rhat']:.3f} ESS {q['ess']:.0f}  |  point fit "
+                  f"{v:.4f} +/- {se_txt}")
+        for i, a in enumerate(post.names):
+            for j in range(i + 1, len(post.names)):
+                fit_r = res.identifiability.correlations[i][j]
+                print(f"  corr({a}, {post.names[j]}) posterior {post.correlation[i, j]:+.3f}, "
+                      f"point fit {fit_r:+.3f}")
+        for note in post.warnings:
+            print(f"  warning: {note}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,393 @@
+r"""The fixed-case likelihood of one outline, cheap enough for NUTS: [`FastWall`][antherjax.fit.likelihood.FastWall],
+[`log_likelihood`][antherjax.fit.likelihood.log_likelihood] and the log density of the
+posterior's unconstrained position.
+
+A posterior needs tens of thousands of log-density gradients. Through the fit's wall
+([`antherjax.fit.curve.case_wall`][]: adaptive Dopri5 at 10⁻¹¹ inside an optimistix Newton
+loop, then the wall integrated again) and the polyline distance one gradient for 2 chains
+cost 13 ms on this CPU (measured; mostly loop and gather overhead at these sizes). Here:
+
+- the closed cases' shooting problem is integrated with **classical RK4 on a fixed grid** of
+  `n_steps` steps (`jax.lax.scan`), whose trajectory *is* the wall (case I: on τ = s/s_c,
+  then the free tail beyond s_c, a circular arc in closed form); case III is the closed-form
+  arc. No step-size switching, so the log density and its gradient are consistent, as
+  Hamiltonian Monte Carlo needs;
+- Newton ([`newton_root`][antherjax.fit.likelihood.newton_root]) runs a fixed number of steps
+  from the fit's anchored first-order guess u_a + S(p − p_a) plus one first-order correction,
+  with closed-form 2×2/3×3 solves, and an implicit tangent (not a differentiated loop);
+- each point's distance is its exact projection onto the cubic Hermite curve through the RK4
+  nodes ([`curve_distance`][antherjax.fit.likelihood.curve_distance]): smooth in the
+  parameters (no polyline kinks), and only the foot's segment carries tangents.
+
+The wall is within ~10⁻⁶ L0 of the adaptive one (`wall_error`), and
+[`antherjax.sample_posterior`][] re-evaluates the exact likelihood at a subset of the draws.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model import rod
+from ..solvers import shooting
+from ..solvers.numerics import Numerics
+from .curve import WallSpec, case_wall
+from .free import FreeMap
+from .geometry import signed_distance, to_model_frame
+
+#: Newton on the fixed-grid problem ([`newton_root`][antherjax.fit.likelihood.newton_root]):
+#: `max_newton` full steps from the anchor's first-order guess (its error, ~1e-4 in the
+#: posterior, is squared by each), then a first-order correction, accepted while that last
+#: correction is below `newton_tol` (so the error left, O(tol²), is far below rounding of the
+#: distances). Case III's closed-form wall ignores it.
+FAST_NUMERICS = Numerics(newton_tol=1e-6, max_newton=3)
+#: Segments of the free tail of a case I wall (s_c → 1; a circular arc, exact in closed form).
+TAIL_SEGMENTS = 8
+#: RK4 steps unrolled per loop iteration (XLA fuses an unrolled stretch into few kernels).
+UNROLL = 1
+
+
+class FastWall(NamedTuple):
+    """Static description of the fixed-grid wall (hashable)."""
+
+    case: int  # 1, 2, 3
+    formulation: str = "thin"
+    n_steps: int = 16
+    numerics: Numerics = FAST_NUMERICS
+
+
+def rk4_path(state0, p, force, scale, formulation, n_steps):
+    """States (n_steps + 1, 4) of the rod from `state0` on τ ∈ [0, 1] by classical RK4 on
+    `n_steps` equal steps (`scale` as in [`antherjax.model.rod.vector_field`][])."""
+    h = 1.0 / n_steps
+    args = (p, force, jnp.zeros(()), scale)
+
+    def f(y):
+        return rod.vector_field(0.0, y, args, formulation)
+
+    def step(y, _):
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return y, y
+
+    _, ys = jax.lax.scan(step, state0, None, length=n_steps, unroll=UNROLL)
+    return jnp.concatenate([state0[None], ys], axis=0)
+
+
+def shoot_path(u, p, static):
+    """The closed cases' shooting residual on the fixed grid, with the whole loaded path as
+    its output: `fn(u, p, static)` for `implicit_root`; `static = (case, formulation, n_steps,
+    numerics)`."""
+    case, formulation, n_steps, _ = static
+    scale = u[2] if case == 1 else jnp.ones(())
+    path = rk4_path(shooting.initial_state(p, u[0]), p, u[1], scale, formulation, n_steps)
+    return shooting.boundary_residual("I" if case == 1 else "II", path[-1]), path
+
+
+def small_solve(a, b):
+    """a⁻¹ b for a 2×2 or 3×3 `a` in closed form (adjugate over determinant): at these sizes
+    LAPACK's call overhead was most of a Newton step on this CPU. `b` is (n,) or (n, m)."""
+    if a.shape[0] == 2:
+        det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        adj = jnp.array([[a[1, 1], -a[0, 1]], [-a[1, 0], a[0, 0]]])
+    else:
+        c0, c1, c2 = a[:, 0], a[:, 1], a[:, 2]
+        adj = jnp.stack([jnp.cross(c1, c2), jnp.cross(c2, c0), jnp.cross(c0, c1)])
+        det = jnp.dot(c0, adj[0])
+    return (adj @ b) / det
+
+
+def _twice(out):
+    """`(out, out)`: a function's value as its own `jacfwd` aux (one evaluation for both)."""
+    return out, out
+
+
+def _value_and_jac_u(u, p, static):
+    """(residual, path) of `shoot_path` and their Jacobians in u: one pass, len(u) tangents."""
+    jac, val = jax.jacfwd(lambda uu: _twice(shoot_path(uu, p, static)),
+                          has_aux=True)(u)
+    return val, jac
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def newton_root(static, u0, p):
+    """The fixed-grid equilibrium from the guess `u0` (not differentiated): `max_newton` Newton
+    steps (a `lax.scan`, no while loop), then one more Newton correction applied to first
+    order, u + δ and path + ∂path/∂u δ with δ = −(∂_u R)⁻¹ R, whose error is O(|δ|²) and so
+    needs no further integration. **Returns:** (u, path, |δ|_max); the caller accepts the
+    solve where |δ| is small. The tangent is the implicit one, u̇ = −(∂_u R)⁻¹ ∂_p R ṗ (as
+    [`antherjax.solvers.implicit.implicit_root`][]; its optimistix loop cost ~7 ms a
+    gradient here), linear in ṗ and so transposable."""
+    u0 = jax.lax.stop_gradient(u0)
+
+    def step(u, _):
+        (r, _), (jr, _) = _value_and_jac_u(u, p, static)
+        return u - small_solve(jr, r), None
+
+    u, _ = jax.lax.scan(step, u0, None, length=static[-1].max_newton)
+    (r, path), (jr, jpath) = _value_and_jac_u(u, p, static)
+    delta = -small_solve(jr, r)
+    return u + delta, path + jnp.tensordot(jpath, delta, axes=1), jnp.max(jnp.abs(delta))
+
+
+@newton_root.defjvp
+def _newton_root_jvp(static, primals, tangents):
+    u0, p = primals
+    _, dp = tangents
+    u, path, delta = newton_root(static, u0, p)
+    (jr_u, jr_p), (jo_u, jo_p) = jax.jacfwd(lambda uu, pp: shoot_path(uu, pp, static),
+                                            argnums=(0, 1))(u, p)
+    du = -small_solve(jr_u, jr_p @ dp)
+    dpath = jnp.tensordot(jo_u, du, axes=1) + jnp.tensordot(jo_p, dp, axes=1)
+    return (u, path, delta), (du, dpath, jnp.zeros_like(delta))
+
+
+class Curve(NamedTuple):
+    """A wall as a cubic Hermite curve: `nodes` (K + 1, 2) and, per segment, the end
+    tangents `m0`, `m1` (K, 2) scaled to the segment's parameter t ∈ [0, 1]."""
+
+    nodes: jax.Array
+    m0: jax.Array
+    m1: jax.Array
+
+
+def _hermite(c: Curve, i, t):
+    """Point, first and second t-derivative of segment(s) `i` at `t`."""
+    y0, y1, m0, m1 = c.nodes[i], c.nodes[i + 1], c.m0[i], c.m1[i]
+    t = t[..., None]
+    p = ((2 * t**3 - 3 * t**2 + 1) * y0 + (t**3 - 2 * t**2 + t) * m0
+         + (-2 * t**3 + 3 * t**2) * y1 + (t**3 - t**2) * m1)
+    d1 = (6 * t**2 - 6 * t) * y0 + (3 * t**2 - 4 * t + 1) * m0 + (-6 * t**2 + 6 * t) * y1 \
+        + (3 * t**2 - 2 * t) * m1
+    d2 = (12 * t - 6) * y0 + (6 * t - 4) * m0 + (-12 * t + 6) * y1 + (6 * t - 2) * m1
+    return p, d1, d2
+
+
+def curve_points(c: Curve, sub: int):
+    """(x, y) at `sub` equal steps of t per segment, and the last node (plots, checks)."""
+    k = c.m0.shape[0]
+    i = jnp.repeat(jnp.arange(k), sub)
+    t = jnp.tile(jnp.arange(sub) / sub, k)
+    pts = jnp.concatenate([_hermite(c, i, t)[0], c.nodes[-1:]])
+    return pts[:, 0], pts[:, 1]
+
+
+def curve_distance(q, c: Curve, newton: int = 3):
+    """Signed distance of points q (n, 2) to the curve (+ on its left), by exact projection:
+    the nearest node's two segments, Newton on (P(t) − q)·P'(t) = 0 from the chord's
+    projection, the nearer foot kept. The foot t* is found without tangents: at the foot
+    ∂d/∂t = 0, so the derivative at fixed t* is the exact one (and the misfit is smooth in the
+    parameters, with no polyline kinks)."""
+    c0 = Curve(*(jax.lax.stop_gradient(v) for v in c))
+    q0 = jax.lax.stop_gradient(q)
+    k = c.m0.shape[0]
+    near = jnp.argmin(jnp.sum((q0[:, None, :] - c0.nodes[None]) ** 2, -1), axis=1)
+    segs = jnp.stack([jnp.clip(near - 1, 0, k - 1), jnp.clip(near, 0, k - 1)], axis=1)
+    qq = jnp.broadcast_to(q0[:, None, :], segs.shape + (2,))
+    a, b = c0.nodes[segs], c0.nodes[segs + 1]
+    t = jnp.clip(jnp.sum((qq - a) * (b - a), -1) / jnp.sum((b - a) ** 2, -1), 0.0, 1.0)
+    for _ in range(newton):
+        p, d1, d2 = _hermite(c0, segs, t)
+        g = jnp.sum((p - qq) * d1, -1)
+        dg = jnp.sum(d1 * d1, -1) + jnp.sum((p - qq) * d2, -1)
+        t = jnp.clip(t - g / jnp.where(dg > 0, dg, jnp.inf), 0.0, 1.0)
+    p, _, _ = _hermite(c0, segs, t)
+    pick = jnp.argmin(jnp.sum((p - qq) ** 2, -1), axis=1)
+    seg = jnp.take_along_axis(segs, pick[:, None], 1)[:, 0]
+    tt = jax.lax.stop_gradient(jnp.take_along_axis(t, pick[:, None], 1)[:, 0])
+    foot, tangent, _ = _hermite(c, seg, tt)
+    r = q - foot
+    cross = tangent[:, 0] * r[:, 1] - tangent[:, 1] * r[:, 0]
+    return jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(jnp.sum(r * r, -1) + 1e-30)
+
+
+def arc_curve(x0, y0, theta0, lam, dtheta, length, k):
+    """A circular arc (closed form, [`antherjax.model.rod.arc`][]) as a `Curve` of k segments."""
+    s = length * jnp.arange(k + 1) / k
+    x, y, th = rod.arc(x0, y0, theta0, lam, dtheta, s)
+    m = (length / k) * lam * jnp.stack([jnp.cos(th), jnp.sin(th)], -1)
+    return Curve(jnp.stack([x, y], -1), m[:-1], m[1:])
+
+
+class WallOut(NamedTuple):
+    """A fixed-grid wall: its curve, the equilibrium's unknowns, and whether it is valid."""
+
+    curve: Curve
+    u: jax.Array  # (m0, F[, s_c]); zeros in case III
+    ok: jax.Array  # converged, finite and admissible
+
+
+def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
+    """The wall of `spec.case` at packed parameters `p` (traceable, differentiable in `p`)."""
+    case = spec.case
+    lam_f, dth_f = rod.free_state(p, spec.formulation)
+    if case == 3:
+        curve = arc_curve(p[rod.X0], jnp.zeros(()), rod.clamp_angle(p), lam_f, dth_f, 1.0,
+                          spec.n_steps)
+        min_x = rod.arc_min_x(p[rod.X0], rod.clamp_angle(p), lam_f, dth_f, 1.0)
+        bad = shooting.inadmissibility(3, jnp.zeros(()), jnp.array(jnp.nan),
+                                       rod.clamp_angle(p) + dth_f, min_x)
+        ok = (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+        return WallOut(curve, jnp.zeros(3), ok)
+    guess = u_anchor + sens @ (jax.lax.stop_gradient(p) - p_anchor)
+    static = (case, spec.formulation, spec.n_steps, spec.numerics)
+    u, path, delta = newton_root(static, guess, p)
+    scale = u[2] if case == 1 else jnp.ones(())
+    args = (p, u[1], jnp.zeros(()), scale)
+    slope = jax.vmap(lambda y: rod.vector_field(0.0, y, args, spec.formulation))(path)
+    m = slope[:, :2] / spec.n_steps
+    curve = Curve(path[:, :2], m[:-1], m[1:])
+    min_x = jnp.min(path[:, 0])
+    contact_s, tip = jnp.ones(()), path[-1, 2]
+    if case == 1:
+        contact_s = u[2]
+        tail = arc_curve(path[-1, 0], path[-1, 1], path[-1, 2], lam_f, dth_f, 1.0 - contact_s,
+                         TAIL_SEGMENTS)
+        curve = Curve(jnp.concatenate([curve.nodes, tail.nodes[1:]]),
+                      jnp.concatenate([curve.m0, tail.m0]), jnp.concatenate([curve.m1, tail.m1]))
+        min_x = jnp.minimum(min_x, rod.arc_min_x(path[-1, 0], path[-1, 2], lam_f, dth_f,
+                                                 1.0 - contact_s))
+    bad = shooting.inadmissibility(case, u[1], contact_s, tip, min_x)
+    ok = (delta < spec.numerics.newton_tol) & (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+    return WallOut(curve, u, ok)
+
+
+class Data(NamedTuple):
+    """An outline for the likelihood (arrays; a pytree): centred points in L0 units, their
+    weights (mean 1 over the real points, 0 on padding), L0 and the noise scale (µm)."""
+
+    points: jax.Array
+    weights: jax.Array
+    L0_um: jax.Array
+    sigma_um: jax.Array
+
+
+def distances_um(z, free: FreeMap, p_base, anchor, data: Data, spec):
+    """Signed point-to-wall distances (µm) at fit coordinates z (free parameters on the
+    `FreeMap` scale, then rotation, tx, ty), and whether the wall is valid. `spec` is a
+    `FastWall` (fixed grid) or a `WallSpec` (the fit's adaptive wall, for checks)."""
+    p, rot, t = free.unpack(z, p_base)
+    p_anchor, u_anchor, sens = anchor
+    if isinstance(spec, FastWall):
+        w = fast_wall(p, p_anchor, u_anchor, sens, spec)
+        d = curve_distance(to_model_frame(data.points, rot, t), w.curve) * data.L0_um
+        return d, w.ok & jnp.all(jnp.isfinite(d))
+    cx, cy, state, ok = case_wall(p, p_anchor, u_anchor, sens, spec)
+    bad = shooting.inadmissibility(spec.case, state.contact_force, state.contact_s,
+                                   state.tip_angle, state.min_x)
+    d = signed_distance(to_model_frame(data.points, rot, t), cx, cy) * data.L0_um
+    return d, ok & (bad == 0) & jnp.all(jnp.isfinite(d))
+
+
+def log_likelihood(z, free: FreeMap, p_base, anchor, data: Data, spec):
+    """Gaussian log-likelihood of the signed distances, up to a constant:
+    −½ Σ wᵢ dᵢ² / σ²; −∞ where the forced case has no admissible equilibrium."""
+    d, ok = distances_um(z, free, p_base, anchor, data, spec)
+    ll = -0.5 * jnp.sum(data.weights * jnp.where(ok, d, 0.0) ** 2) / data.sigma_um**2
+    return jnp.where(ok, ll, -jnp.inf)
+
+
+@functools.partial(jax.jit, static_argnums=(1, 5))
+def wall_error(p, spec: FastWall, p_anchor, u_anchor, sens, exact: WallSpec):
+    """Largest distance (L0 units) of the fixed-grid wall's points from the adaptive wall at `p`."""
+    x, y = curve_points(fast_wall(p, p_anchor, u_anchor, sens, spec).curve, 8)
+    cx, cy, _, _ = case_wall(p, p_anchor, u_anchor, sens, exact)
+    return jnp.max(jnp.abs(signed_distance(jnp.stack([x, y], -1), cx, cy)))
+
+
+# ----------------------------------------------------------------------------- the density
+class Target(NamedTuple):
+    """The array part of the log density (a pytree)."""
+
+    p_base: jax.Array
+    anchor: tuple  # (p_anchor, u_anchor, sens)
+    data: Data
+    offset: jax.Array
+    width: jax.Array
+
+
+def to_z(theta, target: Target, k: int):
+    """Fit coordinates (free map scale, then placement) of the unconstrained position."""
+    z_free = target.offset + target.width * jax.nn.sigmoid(theta[:k])
+    return jnp.concatenate([z_free, theta[k:]])
+
+
+def from_z(z, offset, width, k):
+    """Inverse of [`to_z`][antherjax.fit.likelihood.to_z] (host)."""
+    q = (np.asarray(z[:k]) - offset) / width
+    return np.concatenate([np.log(q) - np.log1p(-q), np.asarray(z[k:])])
+
+
+def log_density_value(theta, target: Target, free: FreeMap, spec):
+    k = free.size
+    y = theta[:k]
+    log_jac = jnp.sum(-jax.nn.softplus(-y) - jax.nn.softplus(y))
+    return log_likelihood(to_z(theta, target, k), free, target.p_base, target.anchor,
+                          target.data, spec) + log_jac
+
+
+def make_log_density(target: Target, free: FreeMap, spec):
+    """The log density as a function of the position alone, with its gradient taken in
+    forward mode (k + 3 tangents through the implicit solve) behind a `custom_vjp`, so that
+    BlackJAX's `value_and_grad` costs one forward pass and a failed solve gives −∞ and a zero
+    gradient instead of NaNs."""
+
+    def value(theta):
+        return log_density_value(theta, target, free, spec)
+
+    def value_and_grad(theta):
+        grad, v = jax.jacfwd(lambda th: _twice(value(th)), has_aux=True)(theta)
+        good = jnp.isfinite(v) & jnp.all(jnp.isfinite(grad))
+        return jnp.where(good, v, -jnp.inf), jnp.where(good, grad, 0.0)
+
+    @jax.custom_vjp
+    def logdensity(theta):
+        return value_and_grad(theta)[0]
+
+    def fwd(theta):
+        v, g = value_and_grad(theta)
+        return v, g
+
+    def bwd(g, ct):
+        return (ct * g,)
+
+    logdensity.defvjp(fwd, bwd)
+    return logdensity, value_and_grad
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def value_and_grad_batch(thetas, target, free, spec):
+    _, vg = make_log_density(target, free, spec)
+    return jax.vmap(vg)(thetas)
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def ll_batch(zs, target, free, spec):
+    return jax.vmap(lambda z: log_likelihood(z, free, target.p_base, target.anchor, target.data,
+                                             spec))(zs)
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def gauss_newton_precision(theta, target, free, spec):
+    """Gauss–Newton approximation JᵀJ of the log density's negative Hessian at `theta`, plus
+    the exact curvature of the prior's logit Jacobian. J (the weighted distances over σ, in
+    forward mode through the implicit solve) is smooth where finite differences of the
+    gradient are not: the point-to-polyline distances have kinks."""
+    k = free.size
+
+    def scaled(th):
+        d, _ = distances_um(to_z(th, target, k), free, target.p_base, target.anchor,
+                            target.data, spec)
+        return jnp.sqrt(target.data.weights) * d / target.data.sigma_um
+
+    jac = jax.jacfwd(scaled)(theta)
+    s = jax.nn.sigmoid(theta[:k])
+    prior = jnp.concatenate([2.0 * s * (1.0 - s), jnp.zeros(theta.shape[0] - k)])
+    return jac.T @ jac + jnp.diag(prior)

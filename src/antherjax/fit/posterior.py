@@ -1,0 +1,552 @@
+r"""The posterior of a fitted outline's free parameters: [`antherjax.sample_posterior`][] and
+[`antherjax.Posterior`][].
+
+**Model.** The case is fixed by the point fit ([`antherjax.fit_outline`][]); the likelihood
+is Gaussian in the signed point-to-wall distances, −½ Σ wᵢ dᵢ²/σ², with every point weighted
+alike by default (`weights="uniform"`: the tracing noise is independent per point, and a
+likelihood with the fit's arc-length weights would make the posterior too narrow where the
+clicks are uneven — the point fit corrects its weighted estimator with a sandwich covariance,
+a posterior cannot). Walls where the forced case has no admissible equilibrium (F < 0,
+s_c ∉ (0, 1], the wall crossing the symmetry line, …) have zero likelihood. The wall is the
+fixed-grid one of [`antherjax.fit.likelihood`][] (RK4, Newton from the fit's anchored
+first-order guess, implicit gradients); the exact adaptive likelihood is re-evaluated at
+`check` draws and the largest difference reported (`model_error`).
+
+**Noise scale.** σ is fixed at the point fit's residual scale,
+σ = rms · √(n / (n − k − 3)) (k free parameters, 3 for the placement), not sampled: with
+n ≈ 60 points σ is known to ≈ 10 %, and sampling it with a Jeffreys prior widens the intervals
+by a factor ≈ 1 + 1/(2n) — far less than the ridge changes them — while it would add a
+dimension to every chain and make the comparison with the point fit's error bars (which use
+the same σ) less direct. `noise_um` overrides it (e.g. a tracing noise measured elsewhere).
+
+**Priors** (`DEFAULT_PRIORS`): log-uniform on a
+physical interval for the positive groups (α, β, Φ, λ0⁻, λ0⁺), uniform for κ̃0, x0, θ0; flat
+for the placement. Each is sampled on an unconstrained scale (the logit of its position in the
+interval, with the Jacobian), so NUTS never meets the interval's walls.
+
+**Sampler.** BlackJAX's NUTS, chosen over NumPyro because it takes a plain log-density
+function of an array (ours is a custom-gradient JAX function through the shooting solve) and
+runs chains under `vmap` inside one compiled program, without a model DSL. Window adaptation
+(step size and a dense mass matrix) starts from the Laplace approximation at the point fit,
+whose covariance already aligns the mass matrix with the λ0⁺–Φ ridge; the chains start at the
+point fit jittered by that covariance (so R-hat means something). Diagnostics:
+`blackjax.diagnostics` split R-hat and ESS; divergences are counted and warned about.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+import warnings as _warnings
+from typing import NamedTuple, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import AntherError, ConvergenceError, ParameterError
+from ..model.constants import CASE_CODES
+from ..model.params import AntherParams
+from ..solvers.numerics import DEFAULT
+from .curve import WallSpec, sensitivity
+from .free import FreeMap
+from .geometry import rotate
+from .likelihood import (
+    Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch, make_log_density, to_z,
+    value_and_grad_batch, wall_error,
+)
+from .outline import Outline, validate_points
+
+#: Default priors, (kind, low, high) in natural units. From the paper's Tables 1 and 2
+#: (data/table1_dimensional.csv, data/table2_dimensionless.csv): λ0⁺ over the Fig. 2 sweep
+#: 0.56–1.9 (rounded out); θ0 over Table 1's stated 2π/3–π; x0 = x0*/L0 is 0.335 (lily) and
+#: 0.316 (Arabidopsis), prior 0.1–0.6; α = k⁻L0²/D, β = k⁺/k⁻ and Φ = αβh/L0 depend on the
+#: extensional stiffnesses the paper leaves unknown, so a decade either side of the values of
+#: Figs 2 and 3 (α 1000; β 0.2, 0.4; Φ 5, 10); λ0⁻ (1 in the paper) like λ0⁺; κ̃0 (0 in the
+#: paper) up to a curvature that curls the wall 1.6 turns.
+DEFAULT_PRIORS = {
+    "lambda_plus": ("log-uniform", 0.5, 2.0),
+    "phi": ("log-uniform", 0.5, 50.0),
+    "beta": ("log-uniform", 0.02, 4.0),
+    "alpha": ("log-uniform", 100.0, 1.0e4),
+    "lambda_minus": ("log-uniform", 0.5, 2.0),
+    "kappa0": ("uniform", -10.0, 10.0),
+    "x0": ("uniform", 0.1, 0.6),
+    "theta0": ("uniform", 2.0 * math.pi / 3.0, math.pi),
+}
+#: Points of the exact (adaptive) wall that fixes σ and checks the fixed-grid one (its chords
+#: are then ~0.003 µm from the curve on a 2 mm wall; the fit's 161 points are ~0.05 µm).
+EXACT_POINTS = 641
+#: Warn when R-hat exceeds this or the bulk ESS falls below `ESS_WARN`.
+RHAT_WARN = 1.05
+ESS_WARN = 100.0
+
+
+class DependencyError(AntherError, ImportError):
+    """An optional dependency is missing (the message names the pip extra)."""
+
+
+def import_blackjax():
+    """`blackjax`, or a one-line [`DependencyError`][antherjax.fit.posterior.DependencyError]."""
+    try:
+        import blackjax
+        import blackjax.diagnostics
+    except ImportError:
+        raise DependencyError("the posterior needs BlackJAX: pip install 'antherjax[posterior]'"
+                              ) from None
+    return blackjax
+
+
+# ----------------------------------------------------------------------------- priors
+class Prior(NamedTuple):
+    kind: str  # "log-uniform" or "uniform"
+    low: float
+    high: float
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "low": self.low, "high": self.high}
+
+
+def parse_priors(free: FreeMap, prior) -> dict:
+    """The prior of every free name: the defaults, overridden by `prior` — a dict
+    `{name: (low, high)}` or strings `"name=LO:HI"` (one, comma-separated, or a list).
+    Raises [`antherjax.ParameterError`][] for an unknown or non-free name or a bad range."""
+    items = []
+    if prior is None:
+        prior = {}
+    if isinstance(prior, str):
+        prior = [prior]
+    if isinstance(prior, dict):
+        items = list(prior.items())
+    else:
+        for text in prior:
+            for part in str(text).split(","):
+                part = part.strip()
+                if not part:
+                    continue
+                name, sep, rng = part.partition("=")
+                lo, sep2, hi = rng.partition(":")
+                if not (sep and sep2):
+                    raise ParameterError(f"prior {part!r}: write NAME=LO:HI, e.g. phi=1:50")
+                items.append((name.strip(), (lo, hi)))
+    out = {n: Prior(*DEFAULT_PRIORS[n]) for n in free.names if n in DEFAULT_PRIORS}
+    for name, rng in items:
+        if name not in DEFAULT_PRIORS:
+            raise ParameterError(f"prior for unknown parameter {name!r}: choose from "
+                                 f"{', '.join(DEFAULT_PRIORS)}")
+        if name not in free.names:
+            raise ParameterError(f"prior for {name!r}, which is not free (free: "
+                                 f"{', '.join(free.names)})")
+        try:
+            lo, hi = (float(v) for v in rng)
+        except (TypeError, ValueError):
+            raise ParameterError(f"prior for {name!r} must be two numbers LO:HI, got {rng!r}"
+                                 ) from None
+        kind = DEFAULT_PRIORS[name][0]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"prior for {name!r} needs finite LO < HI, got {lo:g}:{hi:g}")
+        if kind == "log-uniform" and lo <= 0:
+            raise ParameterError(f"prior for {name!r} is log-uniform: LO must be > 0, got {lo:g}")
+        out[name] = Prior(kind, lo, hi)
+    return out
+
+
+def prior_map(free: FreeMap, priors: dict):
+    """(offset, width) per free name: fit coordinate z = offset + width · sigmoid(y)."""
+    off, wid = [], []
+    for name, log in zip(free.names, free.log):
+        pr = priors[name]
+        lo, hi = (math.log(pr.low), math.log(pr.high)) if log else (pr.low, pr.high)
+        off.append(lo)
+        wid.append(hi - lo)
+    return np.array(off), np.array(wid)
+
+
+@functools.partial(jax.jit, static_argnums=(4, 5, 6))
+def _warmup(keys, positions, inv_mass, target, free, spec, n_warmup):
+    """Window adaptation of every chain (vmapped): last states and the adapted parameters."""
+    blackjax = import_blackjax()
+    logdensity, _ = make_log_density(target, free, spec)
+
+    def one(key, position):
+        adapt = blackjax.window_adaptation(
+            blackjax.nuts, logdensity, is_mass_matrix_diagonal=False,
+            initial_inverse_mass_matrix=inv_mass, initial_step_size=0.5,
+            adaptation_info_fn=lambda state, info, adaptation_state: None)
+        (state, params), _ = adapt.run(key, position, num_steps=n_warmup)
+        return state, params["step_size"], params["inverse_mass_matrix"]
+
+    return jax.vmap(one)(keys, positions)
+
+
+@functools.partial(jax.jit, static_argnums=(5, 6, 7))
+def _sample(keys, states, step_size, inv_mass, target, free, spec, n_draws):
+    """`n_draws` NUTS steps of every chain (vmapped, `lax.scan`): positions, divergences,
+    leapfrog steps and acceptance rates per draw, and the last states."""
+    blackjax = import_blackjax()
+    logdensity, _ = make_log_density(target, free, spec)
+
+    def one(key, state, eps, imm):
+        kernel = blackjax.nuts(logdensity, step_size=eps, inverse_mass_matrix=imm)
+
+        def body(st, k):
+            st, info = kernel.step(k, st)
+            return st, (st.position, info.is_divergent, info.num_integration_steps,
+                        info.acceptance_rate)
+
+        last, out = jax.lax.scan(body, state, jax.random.split(key, n_draws))
+        return last, out
+
+    return jax.vmap(one)(keys, states, step_size, inv_mass)
+
+
+# ----------------------------------------------------------------------------- the result
+class Posterior(eqx.Module):
+    """Posterior draws of an outline's free parameters (NUTS, fixed case).
+
+    **Fields:** `names` (free parameters), `samples` (dict name → array (chains, draws),
+    natural units), `placement` (array (chains, draws, 3): rotation, tx, ty of the model
+    frame), `summary` (dict name → `mean, sd, q05, q50, q95, rhat, ess`), `correlation`
+    (matrix over `names`), `divergences`, `draws`, `chains`, `warmup`, `case`, `time_s`,
+    `noise_um` (σ), `priors` (dict name → `Prior`), `laplace` (dict name → (value, stderr)
+    of the point fit), `step_size`, `leapfrog_per_draw`, `acceptance`, `model_error` (largest
+    |Δ log-likelihood| between the fixed-grid and the exact adaptive wall at checked draws),
+    `warnings`, and `fit` (the point fit, a `FitResult`).
+    """
+
+    names: tuple
+    samples: dict
+    placement: np.ndarray
+    summary: dict
+    correlation: np.ndarray
+    divergences: int
+    draws: int
+    chains: int
+    warmup: int
+    case: str
+    time_s: float
+    noise_um: float
+    priors: dict
+    laplace: dict
+    step_size: tuple
+    leapfrog_per_draw: float
+    acceptance: float
+    model_error: float
+    warnings: tuple
+    fit: object
+
+    def to_dict(self) -> dict:
+        return {
+            "params": {n: dict(self.summary[n]) for n in self.names},
+            "correlation": {a: {b: float(self.correlation[i, j])
+                                for j, b in enumerate(self.names)}
+                            for i, a in enumerate(self.names)},
+            "divergences": self.divergences,
+            "draws": self.draws,
+            "chains": self.chains,
+            "warmup": self.warmup,
+            "case": self.case,
+            "time_s": self.time_s,
+            "noise_um": self.noise_um,
+            "priors": {n: p.to_dict() for n, p in self.priors.items()},
+            "laplace": {n: {"value": v, "stderr": s} for n, (v, s) in self.laplace.items()},
+            "step_size": list(self.step_size),
+            "leapfrog_per_draw": self.leapfrog_per_draw,
+            "acceptance": self.acceptance,
+            "model_error": self.model_error,
+            "warnings": list(self.warnings),
+        }
+
+    def plot(self, path: str | None = None, *, fig=None):
+        """Corner plot of the draws with the point fit's Laplace ellipses; returns the
+        Figure (and writes it to `path` if given)."""
+        from ..plots.posterior import plot_corner
+
+        return plot_corner(self, fig=fig, path=path)
+
+    def __repr__(self) -> str:
+        lines = [f"Posterior(case {self.case}, {self.chains} x {self.draws} draws, "
+                 f"{self.divergences} divergences, {self.time_s:.1f} s)"]
+        for n in self.names:
+            s = self.summary[n]
+            v, se = self.laplace.get(n, (None, None))
+            lap = f"; point fit {v:.5g} ± {se:.3g}" if v is not None and se is not None else ""
+            lines.append(f"  {n:13s} = {s['mean']:.5g} ± {s['sd']:.3g}  90% [{s['q05']:.5g}, "
+                         f"{s['q95']:.5g}]  R-hat {s['rhat']:.3f}  ESS {s['ess']:.0f}{lap}")
+        lines += [f"  warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def summarize(names, samples, blackjax) -> dict:
+    """mean, sd, 5/50/95 % quantiles, split R-hat and ESS of each (chains, draws) array."""
+    out = {}
+    for n in names:
+        x = np.asarray(samples[n])
+        if x.shape[0] > 1:
+            rhat = float(blackjax.diagnostics.potential_scale_reduction(jnp.asarray(x)))
+        else:  # one chain: split it in halves
+            h = x.shape[1] // 2
+            rhat = float(blackjax.diagnostics.potential_scale_reduction(
+                jnp.asarray(np.stack([x[0, :h], x[0, h:2 * h]]))))
+        ess = float(blackjax.diagnostics.effective_sample_size(jnp.asarray(x)))
+        q05, q50, q95 = (float(v) for v in np.quantile(x, [0.05, 0.5, 0.95]))
+        out[n] = {"mean": float(x.mean()), "sd": float(x.std(ddof=1)), "q05": q05, "q50": q50,
+                  "q95": q95, "rhat": rhat, "ess": ess}
+    return out
+
+
+# ----------------------------------------------------------------------------- the driver
+def check_counts(draws, chains, warmup, n_steps, check):
+    for name, v, least in (("draws", draws, 1), ("chains", chains, 1), ("warmup", warmup, 10),
+                           ("n_steps", n_steps, 4), ("check", check, 0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
+            raise ParameterError(f"{name} must be an integer >= {least}, got {v!r}")
+
+
+def fit_anchor(res, case: int):
+    """Newton anchor (packed p, unknowns) of a point fit."""
+    p = np.asarray(res.params.to_vector(res.lambda_plus), dtype=float)
+    st = res.state
+    if case == 3:
+        return p, np.zeros(3)
+    u = [st["moment_base"], st["contact_force"]] + ([st["contact_s"]] if case == 1 else [])
+    return p, np.array(u, dtype=float)
+
+
+def fit_position(res, free: FreeMap, p, xy_centre, L0_um):
+    """Fit coordinates z (free map scale, rotation, tx, ty) of a point fit (the inverse of
+    how `FitResult.placement` records the placement)."""
+    rot = float(res.placement["rotation_rad"])
+    origin = np.asarray(res.placement["origin_um"], dtype=float)
+    if res.placement.get("mirror"):
+        origin = origin * np.array([-1.0, 1.0])
+    t = -rotate((origin - xy_centre) / L0_um, rot)
+    return np.concatenate([free.start(p), [rot], t])
+
+
+def laplace_cov(theta, target, free, spec):
+    """Laplace covariance of the position at `theta` (Gauss–Newton precision, see
+    [`antherjax.fit.likelihood.gauss_newton_precision`][]), or `None` where it is not
+    positive definite. It starts the dense mass matrix of the adaptation."""
+    prec = np.asarray(gauss_newton_precision(jnp.asarray(theta), target, free, spec))
+    if not np.all(np.isfinite(prec)):
+        return None
+    w, v = np.linalg.eigh(0.5 * (prec + prec.T))
+    if w[0] <= 1e-12 * w[-1]:
+        return None
+    return (v / w) @ v.T
+
+
+def sample_posterior(
+    outline,
+    L0_um: float,
+    params: AntherParams | None = None,
+    *,
+    free: Sequence[str] | str = ("lambda_plus", "phi"),
+    draws: int = 1000,
+    chains: int = 2,
+    seed: int = 0,
+    warmup: int = 300,
+    prior=None,
+    noise_um: float | None = None,
+    weights: str = "uniform",
+    mirror: bool = False,
+    lambda_plus: float | None = None,
+    cases: Sequence[str] = ("I", "II", "III"),
+    n_steps: int = 16,
+    check: int = 40,
+    chunk: int = 250,
+    progress: bool = False,
+    fit=None,
+) -> Posterior:
+    r"""Posterior of the free parameters of one outline by NUTS (BlackJAX), from its point fit.
+
+    **Arguments:**
+
+    - `outline`, `L0_um`, `params`, `free`, `mirror`, `lambda_plus`, `cases`: as
+      [`antherjax.fit_outline`][], which is run first (or pass its result as `fit`): it fixes
+      the case, the Newton anchor, the start and the noise scale.
+    - `draws`, `chains`, `warmup`: kept draws per chain, chains (run under `vmap` in one
+      compiled program), window-adaptation steps per chain.
+    - `seed`: the JAX PRNG seed (the run is deterministic for a given seed).
+    - `prior`: overrides of `DEFAULT_PRIORS`,
+      `{"phi": (1, 50)}` or `"phi=1:50"` (the kind — log-uniform or uniform — stays).
+    - `noise_um`: σ of the point-to-wall distances (µm); default the point fit's residual scale.
+    - `weights`: `"uniform"` (default, independent noise per point) or `"arclength"`.
+    - `n_steps`: RK4 steps of the fixed-grid wall; `check`: draws at which the exact
+      likelihood is re-evaluated (`model_error`); `chunk`: draws per compiled call (a progress
+      bar on stderr between chunks when `progress`).
+
+    **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100 and a
+    posterior pressed against its prior's bounds are reported in `warnings` (and warned).
+    """
+    t_start = time.perf_counter()
+    fmap = FreeMap.of(free)
+    if not fmap.size:
+        raise ParameterError("no free parameters to sample")
+    priors = parse_priors(fmap, prior)
+    check_counts(draws, chains, warmup, n_steps, check)
+    if not (isinstance(chunk, int) and chunk >= 1):
+        raise ParameterError(f"chunk must be a positive integer, got {chunk!r}")
+    if weights not in ("uniform", "arclength"):
+        raise ParameterError(f"weights must be 'uniform' or 'arclength', got {weights!r}")
+    if noise_um is not None and not (isinstance(noise_um, (int, float)) and
+                                     math.isfinite(noise_um) and noise_um > 0):
+        raise ParameterError(f"noise_um must be a positive length in micrometres, got {noise_um!r}")
+    if not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um) and L0_um > 0):
+        raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
+    blackjax = import_blackjax()
+    params = AntherParams.lily() if params is None else params
+
+    if fit is None:
+        from .single import fit_outline
+
+        fit = fit_outline(outline, float(L0_um), params, free=fmap.names, mirror=mirror,
+                          lambda_plus=lambda_plus, cases=cases)
+    if not fit.converged:
+        raise ConvergenceError(f"the point fit did not converge ({fit.message}); "
+                               "no posterior without a start")
+    case = CASE_CODES[fit.case]
+    xy = np.asarray(outline.xy) if isinstance(outline, Outline) else validate_points(outline)
+    if fit.placement.get("mirror"):
+        xy = xy * np.array([-1.0, 1.0])
+    keep = np.ones(len(xy), bool)
+    outliers = getattr(fit, "outliers", None) or ()
+    keep[list(outliers)] = False  # points a robust point fit flagged stay out of the likelihood
+    centre = xy.mean(0)
+    p_fit, u_fit = fit_anchor(fit, case)
+    z_fit = fit_position(fit, fmap, p_fit, centre, float(L0_um))
+    for name, v in zip(fmap.names, fmap.natural(z_fit)):
+        if not priors[name].low < float(v) < priors[name].high:
+            raise ParameterError(f"the point fit {name} = {float(v):.4g} lies outside its prior "
+                                 f"{priors[name].low:g}:{priors[name].high:g}")
+    n = int(keep.sum())
+    dof = max(n - fmap.size - 3, 1)
+    if weights == "uniform":
+        w = keep.astype(float)
+    else:
+        seg = np.hypot(*np.diff(xy, axis=0).T)
+        w = np.zeros(len(xy))
+        w[:-1] += 0.5 * seg
+        w[1:] += 0.5 * seg
+        w = np.where(keep, w, 0.0)
+    w = w * n / w.sum()
+    exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS)
+    fast = FastWall(case, params.formulation, n_steps)
+    sens = sensitivity(jnp.asarray(p_fit), jnp.asarray(u_fit), exact)
+    anchor = (jnp.asarray(p_fit), jnp.asarray(u_fit), sens)
+    offset, width = prior_map(fmap, priors)
+    data = Data(jnp.asarray((xy - centre) / L0_um), jnp.asarray(w), jnp.asarray(float(L0_um)),
+                jnp.asarray(1.0))
+    if noise_um is None:
+        d2 = -2.0 * float(ll_batch(jnp.asarray(z_fit)[None],
+                                          Target(jnp.asarray(p_fit), anchor, data, offset, width),
+                                          fmap, exact)[0])
+        noise_um = math.sqrt(d2 / dof)
+    data = data._replace(sigma_um=jnp.asarray(float(noise_um)))
+    target = Target(jnp.asarray(p_fit), anchor, data, jnp.asarray(offset), jnp.asarray(width))
+    theta0 = from_z(z_fit, offset, width, fmap.size)
+    v0, _ = value_and_grad_batch(jnp.asarray(theta0)[None], target, fmap, fast)
+    if not np.isfinite(float(v0[0])):
+        raise ConvergenceError("the fixed-case likelihood is not finite at the point fit "
+                               f"(case {fit.case}); try a larger n_steps")
+    cov = laplace_cov(theta0, target, fmap, fast)
+    d = theta0.shape[0]
+    key = jax.random.PRNGKey(int(seed))
+    k_start, k_warm, k_draw = jax.random.split(key, 3)
+    if cov is None:
+        cov = np.diag((1e-3 * (1.0 + np.abs(theta0))) ** 2)
+    jitter = np.asarray(jax.random.normal(k_start, (chains, d)))
+    starts = theta0 + jitter @ np.linalg.cholesky(cov).T
+    vs, _ = value_and_grad_batch(jnp.asarray(starts), target, fmap, fast)
+    starts = np.where(np.isfinite(np.asarray(vs))[:, None], starts, theta0)
+
+    states, eps, imm = _warmup(jax.random.split(k_warm, chains), jnp.asarray(starts),
+                               jnp.asarray(cov), target, fmap, fast, int(warmup))
+    n_chunks = -(-draws // chunk)
+    size = min(chunk, draws)
+    bar = None
+    if progress and n_chunks > 1:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_chunks * size, desc="posterior", unit="draw", leave=False)
+    outs = []
+    for key_c in jax.random.split(k_draw, n_chunks):
+        states, out = _sample(jax.random.split(key_c, chains), states, eps, imm, target, fmap,
+                              fast, size)
+        outs.append(jax.tree_util.tree_map(np.asarray, out))
+        if bar is not None:
+            bar.update(size)
+    if bar is not None:
+        bar.close()
+    pos, div, steps, acc = (np.concatenate([o[i] for o in outs], axis=1)[:, :draws]
+                            for i in range(4))
+    # Back to fit coordinates, then natural units.
+    zs = np.asarray(jax.vmap(lambda th: to_z(th, target, fmap.size))(
+        jnp.asarray(pos.reshape(-1, d)))).reshape(chains, draws, d)
+    kk = fmap.size
+    nat = np.where(np.asarray(fmap.log)[None, None, :], np.exp(np.where(
+        np.asarray(fmap.log)[None, None, :], zs[..., :kk], 0.0)), zs[..., :kk])
+    samples = {name: nat[..., i] for i, name in enumerate(fmap.names)}
+    summary = summarize(fmap.names, samples, blackjax)
+    flat = np.stack([samples[nm].ravel() for nm in fmap.names])
+    corr = np.atleast_2d(np.corrcoef(flat)) if fmap.size > 1 else np.ones((1, 1))
+
+    model_error = math.nan
+    if check:
+        idx = np.linspace(0, chains * draws - 1, min(check, chains * draws)).astype(int)
+        zc = jnp.asarray(zs.reshape(-1, d)[idx])
+        ll_exact = np.asarray(ll_batch(zc, target, fmap, exact))
+        ll_fast = np.asarray(ll_batch(zc, target, fmap, fast))
+        good = np.isfinite(ll_exact) & np.isfinite(ll_fast)
+        if good.any():
+            model_error = float(np.max(np.abs(ll_exact[good] - ll_fast[good])))
+    n_div = int(div.sum())
+    notes = []
+    if n_div:
+        notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
+                     "follow parts of the posterior (near an admissibility bound or a kink); "
+                     "treat the tails with care or raise warmup")
+    for nm in fmap.names:
+        s, pr = summary[nm], priors[nm]
+        if s["rhat"] > RHAT_WARN:
+            notes.append(f"R-hat of {nm} is {s['rhat']:.3f} > {RHAT_WARN}: the chains disagree; "
+                         "run more draws")
+        if s["ess"] < ESS_WARN:
+            notes.append(f"effective sample size of {nm} is {s['ess']:.0f} < {ESS_WARN:.0f}")
+        span = (math.log(pr.high / pr.low) if pr.kind == "log-uniform" else pr.high - pr.low)
+        pos_lo = math.log(s["q05"] / pr.low) if pr.kind == "log-uniform" else s["q05"] - pr.low
+        pos_hi = math.log(pr.high / s["q95"]) if pr.kind == "log-uniform" else pr.high - s["q95"]
+        if min(pos_lo, pos_hi) < 0.02 * span:
+            notes.append(f"the posterior of {nm} reaches its prior bound ({pr.low:g}:{pr.high:g}): "
+                         "the data do not bound it there, the prior does")
+    if math.isfinite(model_error) and model_error > 0.5:
+        notes.append(f"the fixed-grid wall differs from the exact one by {model_error:.2g} in "
+                     "log-likelihood at checked draws: raise n_steps")
+    for note in notes:
+        _warnings.warn(note, stacklevel=2)
+    laplace = {nm: (float(fit.values[nm]),
+                    None if fit.stderr.get(nm) is None else float(fit.stderr[nm]))
+               for nm in fmap.names}
+    return Posterior(
+        names=fmap.names, samples=samples, placement=zs[..., fmap.size:], summary=summary,
+        correlation=corr, divergences=n_div, draws=int(draws), chains=int(chains),
+        warmup=int(warmup), case=fit.case, time_s=time.perf_counter() - t_start,
+        noise_um=float(noise_um), priors=priors, laplace=laplace,
+        step_size=tuple(float(v) for v in np.asarray(eps)),
+        leapfrog_per_draw=float(steps.mean()), acceptance=float(acc.mean()),
+        model_error=model_error, warnings=tuple(notes), fit=fit,
+    )
+
+
+def fast_wall_error(res, L0_um: float, n_steps: int = 16) -> float:
+    """Largest distance (µm) of the fixed-grid wall from the adaptive one at a point fit."""
+    case = CASE_CODES[res.case]
+    p, u = fit_anchor(res, case)
+    exact = WallSpec(case, res.params.formulation, DEFAULT, 1601)
+    sens = sensitivity(jnp.asarray(p), jnp.asarray(u), exact)
+    err = wall_error(jnp.asarray(p), FastWall(case, res.params.formulation, n_steps),
+                     jnp.asarray(p), jnp.asarray(u), sens, exact)
+    return float(err) * float(L0_um)

@@ -1,0 +1,174 @@
+"""The posterior (issue 13 item 5): bad input fails at once with one line; the fixed-grid wall
+matches the adaptive one; on a synthetic wall NUTS recovers the truth, mixes (R-hat) and honours
+a prior override; the corner plot and the CLI work."""
+
+import json
+import math
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+import antherjax as aj
+from antherjax.cli import main
+from antherjax.fit.free import FreeMap
+from antherjax.fit.posterior import (
+    DEFAULT_PRIORS, DependencyError, Posterior, Prior, fast_wall_error, import_blackjax,
+    parse_priors,
+)
+
+L0 = 2000.0
+NOT_AN_OUTLINE = np.zeros((3, 2))  # would fail validation, so these errors come first
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(free="lambda_plus,nonsense"), "cannot fit 'nonsense'"),
+    (dict(prior="phi=5:1"), "LO < HI"),
+    (dict(prior="phi=0:10"), "LO must be > 0"),
+    (dict(prior="phi=-1:10"), "LO must be > 0"),
+    (dict(prior="phi=1"), "NAME=LO:HI"),
+    (dict(prior="phi=a:b"), "two numbers"),
+    (dict(prior="gamma=1:2"), "unknown parameter 'gamma'"),
+    (dict(prior="beta=0.1:1"), "not free"),
+    (dict(prior={"phi": (1.0, math.inf)}), "finite"),
+    (dict(draws=0), "draws must be an integer >= 1"),
+    (dict(draws=-5), "draws must be an integer >= 1"),
+    (dict(chains=0), "chains must be an integer >= 1"),
+    (dict(draws=10.5), "draws must be an integer"),
+    (dict(noise_um=-1.0), "noise_um"),
+    (dict(weights="nope"), "weights"),
+])
+def test_bad_input_is_one_line_before_any_work(kwargs, match):
+    with pytest.raises(aj.ParameterError, match=match) as err:
+        aj.sample_posterior(NOT_AN_OUTLINE, L0, **kwargs)
+    assert "\n" not in str(err.value)
+
+
+def test_priors_default_and_override():
+    fmap = FreeMap.of(("lambda_plus", "phi", "theta0"))
+    pri = parse_priors(fmap, None)
+    assert pri["phi"] == Prior("log-uniform", 0.5, 50.0)
+    assert pri["theta0"] == Prior("uniform", 2 * math.pi / 3, math.pi)
+    pri = parse_priors(fmap, ["phi=1:50", "lambda_plus=1:1.9,theta0=2.5:3"])
+    assert pri["phi"] == Prior("log-uniform", 1.0, 50.0)
+    assert pri["lambda_plus"] == Prior("log-uniform", 1.0, 1.9)
+    assert pri["theta0"] == Prior("uniform", 2.5, 3.0)
+    assert parse_priors(fmap, {"phi": (2, 8)})["phi"] == Prior("log-uniform", 2.0, 8.0)
+    # Every fittable name has a documented default inside the physical range.
+    for name, (kind, lo, hi) in DEFAULT_PRIORS.items():
+        assert lo < hi and (kind == "uniform" or lo > 0), name
+
+
+def test_missing_blackjax_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "blackjax", None)
+    with pytest.raises(DependencyError, match=r"pip install 'antherjax\[posterior\]'"):
+        import_blackjax()
+
+
+def test_cli_bad_input_exits_2_with_one_line(capsys):
+    code = main(["posterior", "missing.csv", "--L0", "2000", "--prior", "phi=9:3"])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "LO < HI" in err
+    code = main(["posterior", "missing.csv", "--L0", "2000", "--draws", "0"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "draws must be" in err
+    code = main(["posterior", "missing.csv", "--L0", "2000", "--free", "lambda_plus,L1"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "cannot fit 'L1'" in err
+
+
+def test_corner_plot_writes_a_png(tmp_path):
+    rng = np.random.default_rng(0)
+    a = rng.normal(1.6, 0.03, (2, 300))
+    b = 5.0 - 8.0 * (a - 1.6) + rng.normal(0, 0.02, (2, 300))
+    summ = {n: {"mean": float(x.mean()), "sd": float(x.std()), "q05": float(np.quantile(x, .05)),
+                "q50": float(np.median(x)), "q95": float(np.quantile(x, .95)), "rhat": 1.0,
+                "ess": 500.0} for n, x in (("lambda_plus", a), ("phi", b))}
+    post = Posterior(
+        names=("lambda_plus", "phi"), samples={"lambda_plus": a, "phi": b},
+        placement=np.zeros((2, 300, 3)), summary=summ, correlation=np.corrcoef(a.ravel(), b.ravel()),
+        divergences=0, draws=300, chains=2, warmup=100, case="II", time_s=1.0, noise_um=3.0,
+        priors={}, laplace={"lambda_plus": (1.6, 0.03), "phi": (5.0, 0.25)}, step_size=(0.5, 0.5),
+        leapfrog_per_draw=3.0, acceptance=0.8, model_error=0.0, warnings=(), fit=None)
+    path = tmp_path / "corner.png"
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.close(post.plot(str(path)))
+    assert path.stat().st_size > 10_000
+    assert set(post.to_dict()) >= {"params", "correlation", "divergences", "draws", "chains",
+                                   "case", "time_s"}
+    assert set(post.to_dict()["params"]["phi"]) == {"mean", "sd", "q05", "q50", "q95", "rhat",
+                                                    "ess"}
+
+
+# ----------------------------------------------------------------------------- sampling
+@pytest.fixture(scope="module")
+def synthetic(lily, lily_transitions):
+    out, eq = aj.synthetic_outline(lily, 1.5, L0, n=60, noise_um=3.0, rotation=0.4, seed=3,
+                                   transitions=lily_transitions)
+    assert eq.case == "II"
+    fit = aj.fit_outline(out, L0, lily, free=("lambda_plus", "phi"))
+    return out, fit
+
+
+@pytest.mark.slow
+def test_fixed_grid_wall_matches_the_adaptive_one(synthetic):
+    _, fit = synthetic
+    assert fast_wall_error(fit, L0) < 1e-3  # µm, on a 2 mm wall
+
+
+@pytest.mark.slow
+def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
+    out, fit = synthetic
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=1000,
+                                   chains=2, seed=1, fit=fit)
+    truth = {"lambda_plus": 1.5, "phi": 5.0}
+    for name, value in truth.items():
+        s = post.summary[name]
+        assert abs(s["mean"] - value) < 3 * s["sd"], (name, s)
+        # The curved λ0⁺–Φ ridge mixes slowly (ESS ≈ 115 of 2000 measured): R-hat, ESS > 50.
+        assert s["rhat"] < 1.05 and s["ess"] > 50, (name, s)
+        assert s["q05"] < s["q50"] < s["q95"]
+    assert post.divergences <= 4
+    assert post.correlation[0, 1] < -0.9  # the λ0⁺–Φ ridge
+    assert post.model_error < 0.1  # fixed-grid vs exact log-likelihood at checked draws
+    assert post.samples["phi"].shape == (2, 1000) and post.case == fit.case
+
+    # A prior override is honoured: a narrow Φ prior confines Φ and, along the ridge, λ0⁺.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        narrow = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=250,
+                                     chains=2, warmup=150, seed=2, fit=fit,
+                                     prior=f"phi={0.98 * fit.values['phi']}:"
+                                           f"{1.02 * fit.values['phi']}")
+    phi = narrow.samples["phi"]
+    assert phi.min() > 0.98 * fit.values["phi"] and phi.max() < 1.02 * fit.values["phi"]
+    assert narrow.summary["lambda_plus"]["sd"] < 0.5 * post.summary["lambda_plus"]["sd"]
+    assert narrow.priors["phi"].low == pytest.approx(0.98 * fit.values["phi"])
+
+
+@pytest.mark.slow
+def test_cli_posterior_json(tmp_path, capsys):
+    path = "data/demo/lily_closed_case_ii.csv"
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    plot = tmp_path / "corner.png"
+    code = main(["posterior", str(root / path), "--L0", "2000", "--draws", "200", "--warmup",
+                 "150", "--prior", "phi=1:50", "--plot", str(plot), "--json"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    data = json.loads(out)
+    assert data["draws"] == 200 and data["chains"] == 2 and data["case"] == "II"
+    assert set(data["params"]) == {"lambda_plus", "phi"}
+    assert data["priors"]["phi"] == {"kind": "log-uniform", "low": 1.0, "high": 50.0}
+    assert data["correlation"]["phi"]["lambda_plus"] < -0.9
+    assert isinstance(data["divergences"], int) and data["time_s"] > 0
+    assert plot.stat().st_size > 10_000
