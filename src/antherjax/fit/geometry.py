@@ -16,7 +16,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..cache import program
 from .free import array_module
 
 
@@ -141,7 +140,7 @@ def kabsch(w, src, dst):
     return rot, cd - rotate(cs, rot)
 
 
-@program("fit-placement")
+@jax.jit
 def place_on_curves(data, w, curves):
     """Best rigid placement of one outline on each of a set of model curves, and its misfit.
 
