@@ -35,6 +35,7 @@ import numpy as np
 from ..model import rod
 from ..solvers import shooting
 from ..solvers.numerics import Numerics
+from ..solvers.scan import rk4_step
 from .curve import WallSpec, case_wall
 from .free import FreeMap
 from .geometry import signed_distance, to_model_frame
@@ -70,11 +71,7 @@ def rk4_path(state0, p, force, scale, formulation, n_steps):
         return rod.vector_field(0.0, y, args, formulation)
 
     def step(y, _):
-        k1 = f(y)
-        k2 = f(y + 0.5 * h * k1)
-        k3 = f(y + 0.5 * h * k2)
-        k4 = f(y + h * k3)
-        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        y = rk4_step(f, y, h)
         return y, y
 
     _, ys = jax.lax.scan(step, state0, None, length=n_steps, unroll=UNROLL)

@@ -44,6 +44,15 @@ class FixedStep(NamedTuple):
 FIXED_STEP = FixedStep()
 
 
+def rk4_step(f, y, h):
+    """One classical RK4 step of y' = f(y) (the fixed-grid integrators share it)."""
+    k1 = f(y)
+    k2 = f(y + 0.5 * h * k1)
+    k3 = f(y + 0.5 * h * k2)
+    k4 = f(y + h * k3)
+    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def rk4_end(state0, p, nx, scale, formulation: str, steps: int, unroll: int = 1):
     """End state at s = 1 of the rod equations by `steps` classical RK4 steps (no control)."""
     args = (p, nx, jnp.zeros(()), scale)
@@ -53,11 +62,7 @@ def rk4_end(state0, p, nx, scale, formulation: str, steps: int, unroll: int = 1)
         return rod.vector_field(0.0, y, args, formulation)
 
     def step(y, _):
-        k1 = f(y)
-        k2 = f(y + 0.5 * h * k1)
-        k3 = f(y + 0.5 * h * k2)
-        k4 = f(y + h * k3)
-        return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
+        return rk4_step(f, y, h), None
 
     end, _ = jax.lax.scan(step, state0, None, length=steps, unroll=unroll)
     return end
