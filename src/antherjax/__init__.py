@@ -55,6 +55,7 @@ from .fit.outline import Outline, read_outline
 from .fit.posterior import Posterior, sample_posterior
 from .fit.results import FitResult, Identifiability, JointFitResult
 from .fit.shared import fit_shared
+from .fit.batch import fit_files
 from .fit.single import fit_outline, fit_outlines
 from .fit.synthetic import synthetic_outline
 
@@ -100,6 +101,7 @@ __all__ = [
     "fit_joint",
     "fit_outline",
     "fit_outlines",
+    "fit_files",
     "fit_shared",
     "read_outline",
     "sample_posterior",

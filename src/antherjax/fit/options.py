@@ -7,17 +7,21 @@ FIT_HELP = "fit the model to a traced wall outline (CSV, ImageJ Results table or
 FIT_DESCRIPTION = (
     "Fit the wall model to a traced locule wall: the hydration lambda_plus (and any other "
     "freed parameter) with error bars, the configuration (case), outliers and whether the "
-    "model describes the outline (adequate, warnings).")
+    "model describes the outline (adequate, warnings). Several files are fitted as a batch "
+    "sharing one compiled program: a progress bar on stderr, one row per file (--out, "
+    "--json), and a file that fails costs the others nothing. Exit status: 0, 3 if a fit did "
+    "not converge, 2 if a file could not be read or fitted.")
 
 
 def add_fit_arguments(parser, number, presets) -> None:
     """Add the fit command's arguments to `parser`; `number` parses a float, `presets` are the
     parameter sets' names."""
     parser.add_argument(
-        "file", help="outline: x, y points in micrometres from the locule base to the wall tip "
+        "files", nargs="+", metavar="FILE",
+        help="outline(s): x, y points in micrometres from the locule base to the wall tip "
         "(CSV with header x,y; tab- or semicolon-separated tables and decimal commas are read; "
         "ImageJ/Fiji Results tables with X, Y columns), or an ImageJ .roi/.zip (pixels: give "
-        "--pixel-size)")
+        "--pixel-size). Several files: a batch, one row per file (see --out)")
     parser.add_argument(
         "--L0", type=number, default=None, metavar="UM",
         help="the wall's reference length L0 in micrometres: its length in the reference state, "
@@ -50,7 +54,8 @@ def add_fit_arguments(parser, number, presets) -> None:
                         "ImageJ Results table in pixels)")
     parser.add_argument("--plot", default=None, metavar="PNG",
                         help="write a PNG: the outline over the fitted wall (base, tip and "
-                        "outliers marked) and the residuals (um) along the wall")
+                        "outliers marked) and the residuals (um) along the wall. Several files: "
+                        "a folder, one FILE-STEM.png per fitted file")
     parser.add_argument("--preset", choices=presets, default="lily",
                         help="parameter set giving the fixed values of what is not free and the "
                         "start values of what is (default: lily)")
@@ -69,4 +74,11 @@ def add_fit_arguments(parser, number, presets) -> None:
                         help="bilayer formulation of the wall (default: the preset's)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object (params with value and stderr, case, rms, "
-                        "outliers, adequate, warnings, ...)")
+                        "outliers, adequate, warnings, ...); several files: a JSON list, "
+                        "one object per file ('file', and 'error' where it failed)")
+    parser.add_argument("--out", default=None, metavar="CSV",
+                        help="write one row per file to this CSV (file, case, each free "
+                        "parameter and its _stderr, L0_um, rms_um, n_points, n_outliers, "
+                        "converged, adequate, stable, warnings, error, time_s), each row as "
+                        "soon as it is fitted. A file that cannot be read or fitted gets its "
+                        "row with 'error' filled; the exit status is then 2, after all rows")

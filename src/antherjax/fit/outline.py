@@ -35,7 +35,7 @@ import re
 import equinox as eqx
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ParameterError
 
 #: Fewest points an outline may have.
 MIN_POINTS = 10
@@ -268,3 +268,36 @@ def read_outline(path, *, pixel_size_um: float | None = None) -> Outline:
     if path.lower().endswith((".roi", ".zip")):
         return read_roi(path, pixel_size_um=pixel_size_um)
     return read_csv(path, pixel_size_um=pixel_size_um)
+
+
+def length_from(outlines, L0_um):
+    """`L0_um`, or (when it is None) the `L0_um` line of the outlines' metadata."""
+    if L0_um is not None:
+        return L0_um
+    found = set()
+    for o in outlines:
+        meta = o.metadata if isinstance(o, Outline) else {}
+        if "L0_um" not in meta:
+            raise ParameterError("no wall length: give L0 (the wall's reference length in "
+                                 "micrometres; --L0 on the command line) or put a '# L0_um: "
+                                 "VALUE' line in the outline file")
+        try:
+            found.add(float(meta["L0_um"]))
+        except (TypeError, ValueError):
+            raise ParameterError(f"the outline's L0_um line is not a number: "
+                                 f"{meta['L0_um']!r}") from None
+    if len(found) != 1:
+        raise ParameterError("the outlines' L0_um lines differ: give L0_um")
+    return found.pop()
+
+
+def lengths_from(outlines, L0_um) -> list:
+    """One L0 per outline: a number, or a sequence of numbers and `None`s (metadata)."""
+    if L0_um is None or isinstance(L0_um, (int, float)):
+        if L0_um is None:
+            return [length_from([o], None) for o in outlines]
+        return [L0_um] * len(outlines)
+    lengths = list(L0_um)
+    if len(lengths) != len(outlines):
+        raise ParameterError(f"{len(lengths)} lengths L0_um for {len(outlines)} outlines")
+    return [length_from([o], L) for o, L in zip(outlines, lengths)]

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..analysis.equilibrium import equilibrium
 from ..analysis.transitions import transitions
-from ..errors import ConvergenceError, ParameterError
+from ..errors import AntherError, ConvergenceError, ParameterError
 from ..model import rod
 from ..model.constants import CASE_CODES, CASE_NAMES
 from ..model.params import FIELDS, AntherParams
@@ -58,7 +58,7 @@ from .misfit import (
     MisfitSpec, Problem, ResidualArgs, check_loss, influence, outline_points, padded_size,
     prepare, slope,
 )
-from .outline import Outline
+from .outline import length_from, lengths_from
 from .results import FitResult
 from .uncertainty import error_bars, observed_information
 
@@ -393,27 +393,6 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
                    mirror, ident_tol, check_stability, numerics, info)
 
 
-def length_from(outlines, L0_um):
-    """`L0_um`, or (when it is None) the `L0_um` line of the outlines' metadata."""
-    if L0_um is not None:
-        return L0_um
-    found = set()
-    for o in outlines:
-        meta = o.metadata if isinstance(o, Outline) else {}
-        if "L0_um" not in meta:
-            raise ParameterError("no wall length: give L0 (the wall's reference length in "
-                                 "micrometres; --L0 on the command line) or put a '# L0_um: "
-                                 "VALUE' line in the outline file")
-        try:
-            found.add(float(meta["L0_um"]))
-        except (TypeError, ValueError):
-            raise ParameterError(f"the outline's L0_um line is not a number: "
-                                 f"{meta['L0_um']!r}") from None
-    if len(found) != 1:
-        raise ParameterError("the outlines' L0_um lines differ: give L0_um")
-    return found.pop()
-
-
 def fit_outline(
     outline,
     L0_um: float | None = None,
@@ -484,10 +463,6 @@ def fit_outline(
                   check_stability=check_stability, n_model=n_model, max_steps=max_steps, tol=tol,
                   ident_tol=ident_tol, numerics=numerics, max_newton=max_newton,
                   refine=refine, screen=screen, progress=progress)
-    if mirror == "auto":
-        results = [fit_outline(outline, L0_um, params, mirror=m, **kwargs) for m in (False, True)]
-        ok = [r for r in results if r.converged] or results
-        return min(ok, key=lambda r: (not r.adequate, r.rms_um))
     return fit_outlines([outline], L0_um, params, mirror=mirror, **kwargs)[0]
 
 
@@ -500,7 +475,7 @@ def fit_outlines(
     loss: str = "cauchy",
     lambda_plus: float | None = None,
     cases: Sequence[str] = ("I", "II", "III"),
-    mirror: bool = False,
+    mirror: bool | str = False,
     weights: str = "arclength",
     check_stability: bool = True,
     n_model: int = 161,
@@ -513,28 +488,70 @@ def fit_outlines(
     screen: float | None = 2.0,
     progress=None,
 ) -> list:
-    """Fit many outlines of the same wall model (the same `L0_um`, `params` and free names);
-    arguments as [`antherjax.fit_outline`][].
+    """Fit many outlines of the same wall model (the same `params` and free names);
+    arguments as [`antherjax.fit_outline`][], except that `L0_um` may also be a sequence, one
+    length per outline (`None` entries: that outline's `L0_um` metadata line).
 
     The shape library (`N_LIBRARY` equilibria per case at the start parameters) is computed
-    once and shared: each outline is screened on it and fitted in the cases that pass the
+    once and shared, and the outlines are padded to one length, so all share one compiled
+    program: each outline is screened on the library and fitted in the cases that pass the
     screen, one after another (a sequential loop, not `vmap`: under `vmap` every outline's
     adaptive shooting and Levenberg–Marquardt loop would run for as long as the slowest
     one's). Progress goes to `progress` about once a second. **Returns:** a list of
     `FitResult`, in the order of `outlines`.
     """
+    return list(iter_fits(
+        outlines, L0_um, params, free=free, loss=loss, lambda_plus=lambda_plus, cases=cases,
+        mirror=mirror, weights=weights, check_stability=check_stability, n_model=n_model,
+        max_steps=max_steps, tol=tol, ident_tol=ident_tol, numerics=numerics,
+        max_newton=max_newton, refine=refine, screen=screen, progress=progress))
+
+
+def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free="lambda_plus",
+              loss="cauchy", lambda_plus=None, cases=("I", "II", "III"), mirror=False,
+              weights="arclength", check_stability=True, n_model=161, max_steps=60, tol=1e-5,
+              ident_tol=1e-4, numerics=DEFAULT, max_newton=12, refine=0, screen=2.0,
+              progress=None):
+    """[`antherjax.fit_outlines`][] one outline at a time: yields each outline's `FitResult`
+    as soon as it is fitted. With `errors="yield"`, an outline that cannot be fitted (its
+    `AntherError`: no length, too few points, no case started; or a numerical failure, an
+    `ArithmeticError`, `ValueError` or `RuntimeError`) yields that exception instead and the
+    others go on; arguments shared by all outlines are still checked first and
+    raise."""
+    if errors not in ("raise", "yield"):
+        raise ParameterError(f"errors must be 'raise' or 'yield', got {errors!r}")
     if screen is not None and not (isinstance(screen, (int, float)) and screen >= 1):
         raise ParameterError(f"screen must be None or a factor >= 1, got {screen!r}")
+    if mirror not in (False, True, "auto"):
+        raise ParameterError(f"mirror must be False, True or 'auto', got {mirror!r}")
+    if not (isinstance(max_steps, int) and max_steps >= 1):
+        raise ParameterError(f"max_steps must be a positive integer, got {max_steps!r}")
     outlines = list(outlines)
     if not outlines:
         raise ParameterError("no outlines to fit")
-    setup = make_setup(length_from(outlines, L0_um), params, free, cases, lambda_plus,
+    # Lengths and point sets are per outline: a bad one is that outline's error.
+    if errors == "raise":
+        lengths = lengths_from(outlines, L0_um)
+    else:
+        lengths = []
+        for i, o in enumerate(outlines):
+            one = L0_um if L0_um is None or isinstance(L0_um, (int, float)) else list(L0_um)[i]
+            try:
+                lengths.append(length_from([o], one))
+            except ParameterError as err:
+                lengths.append(err)
+    given = next((L for L in lengths if not isinstance(L, Exception)), None)
+    setup = make_setup(1.0 if given is None else given, params, free, cases, lambda_plus,
                        numerics, loss)
     say = progress or (lambda msg: None)
-    n_pad = padded_size(max(len(outline_points(o)) for o in outlines))
-    probs = [prepare(o, setup.L0_um, bool(mirror), weights, n_pad) for o in outlines]
-    if not (isinstance(max_steps, int) and max_steps >= 1):
-        raise ParameterError(f"max_steps must be a positive integer, got {max_steps!r}")
+    sizes = []
+    for o in outlines:
+        try:
+            sizes.append(len(outline_points(o)))
+        except ParameterError:
+            if errors == "raise":
+                raise
+    n_pad = padded_size(max(sizes, default=1))
     specs = case_specs(setup, numerics._replace(max_newton=max_newton), n_model)
     settings = LMSettings(max_steps, tol)
     t_start = time.perf_counter()
@@ -542,16 +559,38 @@ def fit_outlines(
             for case in setup.case_codes}
     say(f"shape library ({sum(len(lb.lams) for lb in libs.values() if lb is not None)} "
         f"equilibria) in {time.perf_counter() - t_start:.2f} s")
-    single = len(probs) == 1
-    results, t_start, last = [], time.perf_counter(), time.perf_counter()
-    for i, (outline, prob) in enumerate(zip(outlines, probs)):
-        results.append(_fit_one(
-            outline, prob, setup, libs, specs, settings, lam_given=lambda_plus, screen=screen,
-            refine=refine, mirror=bool(mirror), ident_tol=ident_tol,
-            check_stability=check_stability, numerics=numerics,
-            say=say if single else (lambda msg: None)))
+    single = len(outlines) == 1
+    t_start = last = time.perf_counter()
+    for i, (outline, L0) in enumerate(zip(outlines, lengths)):
+        try:
+            if isinstance(L0, Exception):
+                raise L0
+            here = make_length(setup, L0)
+            fits = []
+            for m in ((False, True) if mirror == "auto" else (bool(mirror),)):
+                prob = prepare(outline, here.L0_um, m, weights, n_pad)
+                fits.append(_fit_one(
+                    outline, prob, here, libs, specs, settings, lam_given=lambda_plus,
+                    screen=screen, refine=refine, mirror=m, ident_tol=ident_tol,
+                    check_stability=check_stability, numerics=numerics,
+                    say=say if single else (lambda msg: None)))
+            ok = [r for r in fits if r.converged] or fits
+            result = min(ok, key=lambda r: (not r.adequate, r.rms_um))
+        except Exception as err:  # noqa: BLE001 - in a batch, one outline's failure is its own
+            if errors == "raise" or not isinstance(err, (AntherError, ArithmeticError,
+                                                         ValueError, RuntimeError)):
+                raise
+            result = err
+        yield result
         now = time.perf_counter()
-        if not single and (now - last > 1.0 or i + 1 == len(probs)):
-            say(f"fitted {i + 1}/{len(probs)} outlines in {now - t_start:.1f} s")
+        if not single and (now - last > 1.0 or i + 1 == len(outlines)):
+            say(f"fitted {i + 1}/{len(outlines)} outlines in {now - t_start:.1f} s")
             last = now
-    return results
+
+
+def make_length(setup: Setup, L0_um) -> Setup:
+    """`setup` for an outline of reference length `L0_um` (µm; checked)."""
+    if isinstance(L0_um, bool) or not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um)
+                                       and L0_um > 0):
+        raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
+    return setup._replace(L0_um=float(L0_um))

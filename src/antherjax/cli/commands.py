@@ -14,45 +14,16 @@ import os
 import sys
 import time
 
-from .analysis.phenotype import MIN_MOUTH
-from .analysis.stiffness import DEFAULT_ANTHER_LENGTH_M
-from .model.constants import LILY_H, LILY_L0, NORMAL_RANGE
-
-PRESETS = ("lily", "mutant", "arabidopsis")
-_PARAM_FIELDS = ("alpha", "beta", "phi", "kappa0", "lambda_minus", "x0", "theta0")
-
-
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    return value
-
-
-def _add_param_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", choices=PRESETS, default="lily", help="base parameter set")
-    for flag in ("alpha", "beta", "phi", "kappa0", "lambda-minus", "x0", "theta0"):
-        parser.add_argument(f"--{flag}", type=_finite_float, default=None)
-    parser.add_argument("--formulation", choices=("thin", "offset"), default=None)
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-
-
-def _params_from(args):
-    from .model.params import AntherParams
-
-    overrides = {
-        key: getattr(args, key) for key in _PARAM_FIELDS if getattr(args, key) is not None
-    }
-    if args.formulation is not None:
-        overrides["formulation"] = args.formulation
-    return getattr(AntherParams, args.preset)(**overrides)
-
+from ..analysis.phenotype import MIN_MOUTH
+from ..analysis.stiffness import DEFAULT_ANTHER_LENGTH_M
+from ..model.constants import LILY_H, LILY_L0, NORMAL_RANGE
+from .args import PRESETS, add_param_flags, finite_float, params_from
+from .fitting import cmd_fit, cmd_posterior
 
 def _cmd_equilibrium(args) -> int:
-    from .analysis.equilibrium import equilibrium
+    from ..analysis.equilibrium import equilibrium
 
-    eq = equilibrium(_params_from(args), args.lambda_plus, path=args.path)
+    eq = equilibrium(params_from(args), args.lambda_plus, path=args.path)
     if args.json:
         print(json.dumps(eq.to_dict()))
     else:
@@ -68,9 +39,9 @@ def _cmd_equilibrium(args) -> int:
 
 
 def _cmd_transitions(args) -> int:
-    from .analysis.transitions import transitions
+    from ..analysis.transitions import transitions
 
-    tr = transitions(_params_from(args))
+    tr = transitions(params_from(args))
     if args.json:
         print(json.dumps(tr.to_dict()))
     else:
@@ -86,10 +57,10 @@ def _cmd_demo(args) -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .analysis.equilibrium import equilibrium
-    from .model.params import AntherParams
-    from .plots.walls import plot_configurations
-    from .analysis.transitions import transitions
+    from ..analysis.equilibrium import equilibrium
+    from ..model.params import AntherParams
+    from ..plots.walls import plot_configurations
+    from ..analysis.transitions import transitions
 
     params = AntherParams.lily()
     start = time.perf_counter()
@@ -120,7 +91,7 @@ def _cmd_figures(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plots.figures import write_all
+    from ..plots.figures import write_all
 
     start = time.perf_counter()
     write_all(args.out, progress=print)
@@ -128,114 +99,11 @@ def _cmd_figures(args) -> int:
     return 0
 
 
-def _cmd_fit(args) -> int:
-    import threading
-
-    from .fit.outline import read_outline
-    from .fit.single import fit_outline
-
-    outline = read_outline(args.file, pixel_size_um=args.pixel_size)
-    params = _params_from(args)
-    start = time.perf_counter()
-
-    def progress(message):
-        if time.perf_counter() - start > 1.0:
-            print(f"antherjax: {message}", file=sys.stderr, flush=True)
-
-    timer = threading.Timer(
-        1.0, lambda: print("antherjax: fitting (the first run compiles, about a minute)...",
-                           file=sys.stderr, flush=True))
-    timer.daemon = True
-    timer.start()
-    try:
-        mirror = {"no": False, "yes": True, "auto": "auto"}[args.mirror]
-        res = fit_outline(
-            outline, args.L0, params, free=args.free, lambda_plus=args.lambda_plus,
-            cases=tuple(c.strip() for c in args.cases.split(",") if c.strip()),
-            mirror=mirror, loss=args.loss, progress=progress,
-        )
-    finally:
-        timer.cancel()
-    progress(f"done in {time.perf_counter() - start:.1f} s")
-    if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig = res.plot().figure
-        fig.savefig(args.plot, dpi=150, bbox_inches="tight")
-        plt.close(fig)
-    for text in res.warnings:
-        print(f"antherjax: warning: {text}", file=sys.stderr)
-    if args.json:
-        print(json.dumps(res.to_dict()))
-    else:
-        print(f"outline       {outline.source} ({outline.n} points, {outline.length_um:.0f} um)")
-        print("\n".join(res.report_lines(L0_from="--L0" if args.L0 else "the file's L0_um")))
-        if args.plot:
-            print(f"plot                  {args.plot}")
-    return 0 if res.converged else 3
-
-
-def _cmd_posterior(args) -> int:
-    from .fit.outline import read_outline
-    from .fit.posterior import check_counts, parse_priors, sample_posterior
-    from .fit.free import FreeMap
-
-    # Bad names, priors and counts fail here, before the file is read or anything compiles.
-    fmap = FreeMap.of(args.free)
-    parse_priors(fmap, args.prior or [])
-    check_counts(args.draws, args.chains, args.warmup, 16, 40)
-    outline = read_outline(args.file, pixel_size_um=args.pixel_size)
-    params = _params_from(args)
-    print(f"antherjax: point fit, then {args.chains} x {args.draws} NUTS draws "
-          "(the first run compiles, a few minutes)...", file=sys.stderr, flush=True)
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the result's warnings are printed below
-        post = sample_posterior(
-            outline, args.L0, params, free=fmap.names, draws=args.draws, chains=args.chains,
-            seed=args.seed, warmup=args.warmup, prior=args.prior or None,
-            mirror=args.mirror == "yes", progress=not args.json)
-    if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        plt.close(post.plot(args.plot))
-    if args.json:
-        print(json.dumps(post.to_dict()))
-    else:
-        print(f"outline       {outline.source} ({outline.n} points), case {post.case}, "
-              f"noise {post.noise_um:.3g} um")
-        print(f"{'':14s}{'mean':>10s} {'sd':>9s} {'5%':>10s} {'95%':>10s} {'R-hat':>7s} "
-              f"{'ESS':>6s}   point fit")
-        for name in post.names:
-            q = post.summary[name]
-            v, se = post.laplace[name]
-            fit_txt = f"{v:.5g} +/- {se:.3g}" if se is not None else f"{v:.5g}"
-            print(f"{name:14s}{q['mean']:10.5g} {q['sd']:9.3g} {q['q05']:10.5g} "
-                  f"{q['q95']:10.5g} {q['rhat']:7.3f} {q['ess']:6.0f}   {fit_txt}")
-        for i, a in enumerate(post.names):
-            for j in range(i + 1, len(post.names)):
-                print(f"correlation   {a}, {post.names[j]}: {post.correlation[i, j]:+.3f}")
-        print(f"draws         {post.chains} x {post.draws} (warm-up {post.warmup}), "
-              f"{post.divergences} divergences, {post.time_s:.1f} s")
-        for note in post.warnings:
-            print(f"warning: {note}")
-        if args.plot:
-            print(f"plot          {args.plot}")
-    return 0
-
-
 def _cmd_stiffness(args) -> int:
-    from .analysis.stiffness import stiffness_from_load
+    from ..analysis.stiffness import stiffness_from_load
 
     res = stiffness_from_load(
-        args.load, _params_from(args), lambda_plus=args.lambda_plus,
+        args.load, params_from(args), lambda_plus=args.lambda_plus,
         anther_length_m=args.anther_length, L0_m=args.L0, h_m=args.h,
     )
     if args.json:
@@ -252,8 +120,8 @@ def _cmd_stiffness(args) -> int:
 
 
 def _cmd_phenotype(args) -> int:
-    from .model.params import AntherParams
-    from .analysis.phenotype import Phenotype, predict
+    from ..model.params import AntherParams
+    from ..analysis.phenotype import Phenotype, predict
 
     f, S = args.thickening, args.epidermal_stiffening
     if f == 1.0 and S == 1.0:
@@ -296,9 +164,9 @@ def _cmd_animate(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plots.animation import animate
+    from ..plots.animation import animate
 
-    info = animate(args.out, _params_from(args), path=args.path, frames=args.frames,
+    info = animate(args.out, params_from(args), path=args.path, frames=args.frames,
                    fps=args.fps, lambda_range=tuple(args.range),
                    progress=None if args.json else (lambda msg: print(msg, file=sys.stderr)))
     if args.json:
@@ -312,20 +180,20 @@ def _cmd_animate(args) -> int:
 
 def _study(args, kind: str):
     """The base set, the checked ranges and λ0⁺ of a sweep or sensitivity study."""
-    from .analysis.design import check_hydration, parse_ranges
+    from ..analysis.design import check_hydration, parse_ranges
 
-    base = _params_from(args)
+    base = params_from(args)
     ranges = parse_ranges(args.vary, base)
     lam = check_hydration(f"--quantity {args.quantity}", kind, ranges, args.lambda_plus)
     return base, ranges, lam
 
 
 def _cmd_sweep(args) -> int:
-    from .analysis import distributed
-    from .analysis.design import check_samples, packed_rows, sample_design
-    from .analysis.sweepfile import (count_rows, header, part_path, read_done, read_sweep,
+    from ..analysis import distributed
+    from ..analysis.design import check_samples, packed_rows, sample_design
+    from ..analysis.sweepfile import (count_rows, header, part_path, read_done, read_sweep,
                                      sweep_to_csv)
-    from .errors import ParameterError
+    from ..errors import ParameterError
 
     # Everything is checked before any work starts.
     base, ranges, lam = _study(args, args.quantity)
@@ -385,9 +253,9 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_sensitivity(args) -> int:
-    from .analysis.sensitivity import QUANTITIES, require_salib, sensitivity
+    from ..analysis.sensitivity import QUANTITIES, require_salib, sensitivity
 
-    from .analysis.design import check_samples
+    from ..analysis.design import check_samples
 
     base, ranges, lam = _study(args, QUANTITIES[args.quantity][0])
     check_samples(args.samples, "sobol", len(ranges))
@@ -424,13 +292,13 @@ def _add_study_flags(parser, quantities, samples_help):
     parser.add_argument("--vary", required=True, metavar="NAME=LO:HI[,NAME=LO:HI...]",
                         help="parameters to vary (alpha beta phi kappa0 lambda_minus x0 theta0 "
                              "lambda_plus) and their ranges")
-    parser.add_argument("--lambda-plus", type=_finite_float, default=None,
+    parser.add_argument("--lambda-plus", type=finite_float, default=None,
                         help="hydration of an equilibrium output")
     parser.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration")
     parser.add_argument("--samples", type=int, required=True, help=samples_help)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    _add_param_flags(parser)
+    add_param_flags(parser)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -440,13 +308,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p_eq = sub.add_parser("equilibrium", help="one equilibrium at a hydration lambda_plus")
-    p_eq.add_argument("--lambda-plus", type=_finite_float, required=True)
+    p_eq.add_argument("--lambda-plus", type=finite_float, required=True)
     p_eq.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration")
-    _add_param_flags(p_eq)
+    add_param_flags(p_eq)
     p_eq.set_defaults(func=_cmd_equilibrium)
 
     p_tr = sub.add_parser("transitions", help="opening, snap-through, fold and release")
-    _add_param_flags(p_tr)
+    add_param_flags(p_tr)
     p_tr.set_defaults(func=_cmd_transitions)
 
     p_fig = sub.add_parser("figures", help="write the figures (2a, 2b, 3, S4, S5, phase diagram) as PNG")
@@ -454,16 +322,16 @@ def build_parser() -> argparse.ArgumentParser:
     p_fig.set_defaults(func=_cmd_figures)
 
 
-    from .fit.options import FIT_DESCRIPTION, FIT_HELP, add_fit_arguments
+    from ..fit.options import FIT_DESCRIPTION, FIT_HELP, add_fit_arguments
 
     p_fit = sub.add_parser("fit", help=FIT_HELP, description=FIT_DESCRIPTION)
-    add_fit_arguments(p_fit, _finite_float, PRESETS)
-    p_fit.set_defaults(func=_cmd_fit)
+    add_fit_arguments(p_fit, finite_float, PRESETS)
+    p_fit.set_defaults(func=cmd_fit)
 
     p_po = sub.add_parser("posterior", help="posterior of a traced wall's free parameters (NUTS; "
                           "needs antherjax[posterior])")
     p_po.add_argument("file", help="outline: CSV with header x,y (micrometres) or ImageJ .roi/.zip")
-    p_po.add_argument("--L0", type=_finite_float, required=True,
+    p_po.add_argument("--L0", type=finite_float, required=True,
                       help="the wall's reference length L0, micrometres")
     p_po.add_argument("--free", default="lambda_plus,phi",
                       help="parameters to sample, comma-separated (default lambda_plus,phi)")
@@ -478,32 +346,32 @@ def build_parser() -> argparse.ArgumentParser:
                            "uniform for kappa0, x0, theta0 [radians]); repeatable")
     p_po.add_argument("--mirror", choices=("no", "yes"), default="no",
                       help="the outline is the mirror locule")
-    p_po.add_argument("--pixel-size", type=_finite_float, default=None,
+    p_po.add_argument("--pixel-size", type=finite_float, default=None,
                       help="micrometres per pixel (ROI files, or CSV in pixels)")
     p_po.add_argument("--plot", default=None, help="write a corner plot (PNG)")
-    _add_param_flags(p_po)
-    p_po.set_defaults(func=_cmd_posterior)
+    add_param_flags(p_po)
+    p_po.set_defaults(func=cmd_posterior)
 
     p_st = sub.add_parser("stiffness", help="bending stiffness D* from a weight-lifting load")
-    p_st.add_argument("--load", type=_finite_float, required=True, help="newtons")
-    p_st.add_argument("--anther-length", type=_finite_float, default=DEFAULT_ANTHER_LENGTH_M,
+    p_st.add_argument("--load", type=finite_float, required=True, help="newtons")
+    p_st.add_argument("--anther-length", type=finite_float, default=DEFAULT_ANTHER_LENGTH_M,
                       help="metres")
-    p_st.add_argument("--lambda-plus", type=_finite_float, default=None)
-    p_st.add_argument("--L0", type=_finite_float, default=LILY_L0, help="wall length, metres")
-    p_st.add_argument("--h", type=_finite_float, default=LILY_H, help="h*, metres")
-    _add_param_flags(p_st)
+    p_st.add_argument("--lambda-plus", type=finite_float, default=None)
+    p_st.add_argument("--L0", type=finite_float, default=LILY_L0, help="wall length, metres")
+    p_st.add_argument("--h", type=finite_float, default=LILY_H, help="h*, metres")
+    add_param_flags(p_st)
     p_st.set_defaults(func=_cmd_stiffness)
 
     p_ph = sub.add_parser("phenotype", help="does a thickening / epidermal-stiffening mutant open?")
-    p_ph.add_argument("--thickening", type=_finite_float, default=1.0,
+    p_ph.add_argument("--thickening", type=finite_float, default=1.0,
                       help="endothecial thickening fraction f (1 = wild type)")
-    p_ph.add_argument("--epidermal-stiffening", type=_finite_float, default=1.0,
+    p_ph.add_argument("--epidermal-stiffening", type=finite_float, default=1.0,
                       help="epidermal stiffness factor S (1 = wild type)")
     p_ph.add_argument("--scaled", action="store_true",
                       help="scale the lily preset (beta, phi x S/f) instead of the cell-scale model")
-    p_ph.add_argument("--normal-range", type=_finite_float, nargs=2, default=NORMAL_RANGE,
+    p_ph.add_argument("--normal-range", type=finite_float, nargs=2, default=NORMAL_RANGE,
                       metavar=("DRY", "WET"), help="normal range of lambda_plus")
-    p_ph.add_argument("--min-mouth", type=_finite_float, default=MIN_MOUTH,
+    p_ph.add_argument("--min-mouth", type=finite_float, default=MIN_MOUTH,
                       help="least x(1)/x0 at the dry end for 'opens'")
     p_ph.add_argument("--json", action="store_true", help="print one JSON object")
     p_ph.set_defaults(func=_cmd_phenotype)
@@ -512,10 +380,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_an.add_argument("--out", required=True, help="file to write (.gif, or .mp4 with ffmpeg)")
     p_an.add_argument("--path", choices=("dehydration", "rehydration", "both"), default="both")
     p_an.add_argument("--frames", type=int, default=40, help="frames per path")
-    p_an.add_argument("--fps", type=_finite_float, default=12.0)
-    p_an.add_argument("--range", type=_finite_float, nargs=2, default=(0.56, 1.9),
+    p_an.add_argument("--fps", type=finite_float, default=12.0)
+    p_an.add_argument("--range", type=finite_float, nargs=2, default=(0.56, 1.9),
                       metavar=("DRY", "WET"), help="lambda_plus range of the sweep")
-    _add_param_flags(p_an)
+    add_param_flags(p_an)
     p_an.set_defaults(func=_cmd_animate)
 
     p_sw = sub.add_parser("sweep", help="one quantity over a design of parameter sets, to CSV")
@@ -553,7 +421,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     args._argv = argv  # `sweep --processes` starts copies of this command
-    from .errors import AntherError
+    from ..errors import AntherError
 
     try:
         return args.func(args)
