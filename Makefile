@@ -28,7 +28,7 @@ demo: $(STAMP)
 	$(BIN)/antherjax animate --out out/dehydration_rehydration.gif
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q tests
+	$(BIN)/python -m pytest -q --durations=15 tests
 
 # The documentation site in site/: README, docs/*.md, the notebooks (executed now) and the API
 # reference; strict, so a broken cross-reference fails.

@@ -4,12 +4,12 @@ Writes N synthetic outlines (cases I, II and III, hydrations across each case's 
 3 µm tracing noise, uneven clicking) to a temporary folder and times, each in a fresh
 process as a user runs it:
 
-- `antherjax fit ONE.csv --L0 2000 --out r.csv` (one file), and
+- `antherjax fit A.csv B.csv C.csv --L0 2000 --out r.csv` (three files, one per case), and
 - `antherjax fit *.csv --L0 2000 --out r.csv` (all N),
 
-after a warm-up run of the same command (so compilation is cached, as on a user's second
-batch). The cost per outline after compilation is (T_N − T_1) / (N − 1), the start-up and
-the shape library counted once. Beside it, in one process: `aj.fit_files` on the same files
+after a warm-up run of the batch (so compilation is cached, as on a user's second batch).
+The cost per outline after compilation is (T_N − T_3) / (N − 3): the start-up, the shape
+library and loading each case's programs are counted once. Beside it, in one process: `aj.fit_files` on the same files
 warm (the same rows, no start-up), and the baseline `python -c "import jax;
 jax.numpy.zeros(1)"`. There is no SciPy peer for a fit of an outline (SciPy has no model of
 the wall); the in-process call is the reference.
@@ -45,7 +45,7 @@ def write_outlines(folder, n):
     for i in range(n):
         case = names[i % 3]
         lam = float(rng.uniform(*ranges[case]))
-        out = aj.synthetic_outline(p, lam, 2000.0, n=int(rng.integers(50, 90)), noise_um=3.0,
+        out, _ = aj.synthetic_outline(p, lam, 2000.0, n=int(rng.integers(50, 90)), noise_um=3.0,
                                    uneven=0.3, rotation=float(rng.uniform(-0.5, 0.5)),
                                    seed=i, transitions=tr)
         out.to_csv(os.path.join(folder, f"wall_{i:03d}_{case}.csv"))
@@ -70,7 +70,7 @@ def main():
         write_outlines(folder, a.n)
         files = sorted(glob.glob(os.path.join(folder, "*.csv")))
         out = os.path.join(folder, "rows.csv")
-        one = [*CLI, "fit", files[0], "--L0", "2000", "--out", out]
+        one = [*CLI, "fit", *files[:3], "--L0", "2000", "--out", out]
         many = [*CLI, "fit", *files, "--L0", "2000", "--out", out]
         base = [sys.executable, "-c", "import jax; jax.numpy.zeros(1)"]
         print(f"{a.n} outlines (cases I, II, III), warm-up run of the batch ...", flush=True)
@@ -82,13 +82,14 @@ def main():
         t = time.perf_counter()
         rows = aj.fit_files(files, 2000.0, progress=False)
         t_api = time.perf_counter() - t
-    per = (t_many - t_one) / (a.n - 1)
+    per = (t_many - t_one) / (a.n - 3)
     ok = sum(1 for r in rows if not r["error"] and r["converged"])
     print(f"baseline python -c 'import jax; jax.numpy.zeros(1)': {t_base:.2f} s")
     print(f"antherjax fit, first batch run (this machine's cache state): {t_first:.1f} s")
-    print(f"antherjax fit ONE.csv --out:   {t_one:.2f} s ({t_one / t_base:.1f}x baseline)")
+    print(f"antherjax fit A B C (3 files, one per case) --out: {t_one:.2f} s "
+          f"({t_one / t_base:.1f}x baseline)")
     print(f"antherjax fit {a.n} files --out: {t_many:.2f} s")
-    print(f"per outline after compilation (CLI, (T_N - T_1)/(N - 1)): {per:.3f} s "
+    print(f"per outline after compilation (CLI, (T_N - T_3)/(N - 3)): {per:.3f} s "
           f"(target <= 0.2 s)")
     print(f"aj.fit_files, {a.n} files, warm, in process: {t_api:.2f} s = "
           f"{t_api / a.n:.3f} s per outline; CLI per outline / API per outline = "

@@ -13,12 +13,12 @@ free parameters move the case boundaries. The polyline is then
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from ..cache import program
 from ..model import rod
 from ..solvers import shooting
 from ..solvers.implicit import implicit_root
@@ -93,7 +93,9 @@ def case_wall(p, p_anchor, u_anchor, sens, spec: WallSpec):
     return w.x, w.y, CaseState(u[0], u[1], sc, end[2], min_x), ok
 
 
-@functools.partial(jax.jit, static_argnums=2)
+# checks="nan": the only run-time check is diffrax's on the save points, a fixed increasing
+# grid here (antherjax.cache.Program).
+@program("fit-wall", static_argnums=(2,), checks="nan")
 def _wall_jit(p, u, spec):
     sens = jnp.zeros((u.shape[0], p.shape[0]))
     return case_wall(p, p, u, sens, spec)

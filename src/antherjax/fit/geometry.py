@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..cache import program
 from .free import array_module
 
 
@@ -140,7 +141,7 @@ def kabsch(w, src, dst):
     return rot, cd - rotate(cs, rot)
 
 
-@jax.jit
+@program("fit-placement")
 def place_on_curves(data, w, curves):
     """Best rigid placement of one outline on each of a set of model curves, and its misfit.
 

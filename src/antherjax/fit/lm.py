@@ -11,7 +11,6 @@ Gauss–Newton step is ([`gn_step_negligible`][antherjax.fit.lm.gn_step_negligib
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import equinox as eqx
@@ -20,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ..cache import program
 from .curve import CaseState
 from .misfit import FAILED_RESIDUAL, MisfitSpec, Problem, ResidualArgs, anchored, jacobian, residual
 
@@ -78,7 +78,9 @@ class LMRun(NamedTuple):
     last_ok: bool  # the residual evaluation at z succeeded
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+# checks="nan": the only run-time check is diffrax's on the save points, a fixed increasing
+# grid here (antherjax.cache.Program).
+@program("fit-lm", static_argnums=(2, 3), checks="nan")
 def _lm_core(z0, args, spec, settings):
     """Levenberg–Marquardt from z0: (z, success, steps)."""
     full = anchored(args, spec)

@@ -17,7 +17,6 @@ similar sizes share one compilation.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -25,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..cache import program
 from ..errors import ParameterError
 from .curve import CaseState, WallSpec, case_wall, sensitivity
 from .free import FreeMap
@@ -238,7 +238,9 @@ def residual(z, args: ResidualArgs, spec: MisfitSpec):
     return residual_aux(z, args, spec)[0]
 
 
-@functools.partial(jax.jit, static_argnums=2)
+# checks="nan": the only run-time check is diffrax's on the save points, a fixed increasing
+# grid here (antherjax.cache.Program).
+@program("fit-jacobian", static_argnums=(2,), checks="nan")
 def jacobian(z, args: ResidualArgs, spec: MisfitSpec):
     """The residual Jacobian at z (forward mode, through the Newton solve) and the
     `Residual` there."""

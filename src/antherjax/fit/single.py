@@ -533,16 +533,18 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
     if errors == "raise":
         lengths = lengths_from(outlines, L0_um)
     else:
+        per = ([L0_um] * len(outlines) if L0_um is None or isinstance(L0_um, (int, float))
+                 else list(L0_um))
+        if len(per) != len(outlines):
+            raise ParameterError(f"{len(per)} lengths L0_um for {len(outlines)} outlines")
         lengths = []
-        for i, o in enumerate(outlines):
-            one = L0_um if L0_um is None or isinstance(L0_um, (int, float)) else list(L0_um)[i]
+        for o, one in zip(outlines, per):
             try:
                 lengths.append(length_from([o], one))
             except ParameterError as err:
                 lengths.append(err)
-    given = next((L for L in lengths if not isinstance(L, Exception)), None)
-    setup = make_setup(1.0 if given is None else given, params, free, cases, lambda_plus,
-                       numerics, loss)
+    # The length is checked per outline (`make_length`); 1.0 stands in for it here.
+    setup = make_setup(1.0, params, free, cases, lambda_plus, numerics, loss)
     say = progress or (lambda msg: None)
     sizes = []
     for o in outlines:
