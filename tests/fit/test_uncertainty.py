@@ -42,3 +42,13 @@ def test_notes_name_the_determined_combination_and_what_a_correlation_means():
     note = correlation_note("lambda_plus", "phi", -0.996)
     assert "r = -0.996" in note and "Φ(λ0⁺ − λ0⁻)/(1 + β)" in note
     assert "opposite way" in note and "fix one" in note
+
+
+def test_correlation_note_names_the_combination_and_warns_on_a_ridge():
+    from antherjax.fit.uncertainty import correlation_note
+
+    ridge = correlation_note("lambda_plus", "phi", -0.997)
+    assert "Φ(λ0⁺ − λ0⁻)/(1 + β)" in ridge and "opposite way" in ridge
+    assert "unreliable" in ridge and "sample the posterior" in ridge
+    loose = correlation_note("lambda_plus", "phi", -0.96)
+    assert "unreliable" not in loose and "sample the posterior" in loose

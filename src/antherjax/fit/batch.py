@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 
 from ..errors import AntherError
 from .free import FreeMap
-from .outline import read_outline
+from .outline import check_length, read_outline
 from .results import FitResult
 from .single import iter_fits
 
@@ -98,6 +98,8 @@ def fit_files(
     if not paths:
         raise AntherError("no outline files to fit")
     FreeMap.of(fit_options.get("free", "lambda_plus"), length=True)
+    if L0_um is not None:
+        check_length(L0_um)
     outlines, failed = {}, {}
     for i, path in enumerate(paths):
         try:

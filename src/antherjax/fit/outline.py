@@ -301,3 +301,11 @@ def lengths_from(outlines, L0_um) -> list:
     if len(lengths) != len(outlines):
         raise ParameterError(f"{len(lengths)} lengths L0_um for {len(outlines)} outlines")
     return [length_from([o], L) for o, L in zip(outlines, lengths)]
+
+
+def check_length(L0_um) -> float:
+    """A wall length L0 in µm, checked (a positive finite number)."""
+    if isinstance(L0_um, bool) or not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um)
+                                       and L0_um > 0):
+        raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
+    return float(L0_um)

@@ -58,7 +58,7 @@ from .misfit import (
     MisfitSpec, Problem, ResidualArgs, check_loss, influence, outline_points, padded_size,
     prepare, slope,
 )
-from .outline import length_from, lengths_from
+from .outline import check_length, length_from, lengths_from
 from .results import FitResult
 from .uncertainty import error_bars, observed_information
 
@@ -90,9 +90,7 @@ def make_setup(L0_um, params, free, cases, lambda_plus, numerics, loss="linear")
     """Validate the arguments shared by the outlines of a call and locate the transitions."""
     free = FreeMap.of(free, length=True)
     check_loss(loss)
-    if isinstance(L0_um, bool) or not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um)
-                                       and L0_um > 0):
-        raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
+    L0_um = check_length(L0_um)
     params = AntherParams.lily() if params is None else params
     codes = []
     for c in cases:
@@ -529,6 +527,8 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
     outlines = list(outlines)
     if not outlines:
         raise ParameterError("no outlines to fit")
+    if L0_um is not None and not isinstance(L0_um, (list, tuple, np.ndarray)):
+        check_length(L0_um)  # one length for all outlines: check it now
     # Lengths and point sets are per outline: a bad one is that outline's error.
     if errors == "raise":
         lengths = lengths_from(outlines, L0_um)
@@ -592,7 +592,4 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
 
 def make_length(setup: Setup, L0_um) -> Setup:
     """`setup` for an outline of reference length `L0_um` (µm; checked)."""
-    if isinstance(L0_um, bool) or not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um)
-                                       and L0_um > 0):
-        raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
-    return setup._replace(L0_um=float(L0_um))
+    return setup._replace(L0_um=check_length(L0_um))

@@ -78,8 +78,12 @@ def correlation_note(a: str, b: str, r: float) -> str:
             f"{determined_combination((a, b))} much better than either; a change in one is "
             f"{'compensated by the other moving the same way' if r > 0 else 'compensated by the other moving the opposite way'}"
             ", so each error bar holds only with the other free as fitted and the joint "
-            "uncertainty is a thin (curved) ridge, not a box: fix one of them from another "
-            "measurement, or sample the posterior")
+            "uncertainty is a thin (curved) ridge, not a box"
+            # Past |r| = 0.99 the curvature along the ridge is so small that the residuals'
+            # second-order terms (noise) change it: the bars vary many-fold with the loss.
+            + ("; the error bars along it are unreliable (the misfit is nearly flat there)"
+               if abs(r) >= 0.99 else "")
+            + ": fix one of them from another measurement, or sample the posterior")
 
 
 class ErrorBars(NamedTuple):
