@@ -24,18 +24,7 @@ import time
 import numpy as np
 
 import antherjax as aj
-
-
-def timed(fn, repeats=3):
-    t = time.perf_counter()
-    out = fn()
-    first = time.perf_counter() - t
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return out, first, best
+from timing import first_and_best as timed
 
 
 def main():

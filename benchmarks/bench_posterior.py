@@ -16,24 +16,12 @@ Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambd
 import argparse
 import glob
 import os
-import time
 import warnings
 
 import antherjax as aj
+from timing import first_and_best as best_of
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-
-
-def best_of(fn, repeats):
-    t = time.perf_counter()
-    out = fn()
-    first = time.perf_counter() - t
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return out, first, best
 
 
 def main():

@@ -54,16 +54,9 @@ from antherjax.solvers import shooting
 from antherjax.solvers.implicit import implicit_root
 from antherjax.solvers.numerics import GUESS_NUMERICS, TRANSITIONS_DEFAULT
 
+from stress import BASE, RANGES  # the stress run's one-at-a-time moves
+
 KEYS = ("opening", "snap_through", "fold", "release")
-BASE = {"alpha": 1000.0, "beta": 0.2, "phi": 5.0, "x0": 1 / 3, "theta0": 2 * math.pi / 3}
-#: One-at-a-time moves over the stress ranges (benchmarks/stress.py).
-RANGES = {
-    "alpha": [10.0, 100.0, 1e4, 1e6, 1e8],
-    "beta": [1e-3, 0.05, 0.5, 1.0],
-    "phi": [0.1, 1.0, 20.0, 50.0],
-    "x0": [0.02, 0.1, 0.6, 0.9],
-    "theta0": [math.pi / 2, 5 * math.pi / 6, math.pi],
-}
 
 
 def accuracy_sets():

@@ -26,3 +26,17 @@ def median_time(fn, repeats, warmup=1):
         out = fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), out
+
+
+def first_and_best(fn, repeats=3):
+    """`fn()`'s last value, the time of its first call (compilation included) and the best of
+    `repeats` later calls."""
+    t0 = time.perf_counter()
+    out = fn()
+    first = time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return out, first, best
