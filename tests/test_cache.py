@@ -160,3 +160,53 @@ def test_the_cache_off_means_no_exports(monkeypatch):
     prog = cache.Program("test-off", _spring, static_argnums=(2,))
     assert float(prog(2.0, jnp.arange(3.0), 2)["energy"][1]) == 1.0
     assert prog.built == prog.loaded == 0
+
+
+def _pull(k, x, power, traces):
+    traces.append(1)  # runs only when the function is traced
+    return {"energy": 0.5 * k * x ** power, "steps": jnp.int32(3) + 0 * jnp.int32(power)}
+
+
+def test_an_eager_gradient_runs_the_exported_vjp_and_other_transforms_the_jit(tmp_path,
+                                                                               monkeypatch):
+    monkeypatch.setenv("ANTHERJAX_CACHE", str(tmp_path))
+    traces = []
+    prog = cache.Program("test-pull", lambda k, x: _pull(k, x, 2, traces), reverse=True)
+    x = jnp.arange(3.0)
+
+    def energy(k, x):
+        return prog(k, x)["energy"].sum()  # the integer output gets a float0 cotangent
+
+    assert float(jax.grad(energy)(2.0, x)) == pytest.approx(2.5)
+    assert prog.built == 1  # the forward and its VJP, exported together
+    before = len(traces)
+    # A second eager gradient, at other values, traces nothing: the exported VJP serves it.
+    g_k, g_x = jax.grad(energy, argnums=(0, 1))(3.0, jnp.array([1.0, 2.0, 4.0]))
+    assert len(traces) == before
+    assert float(g_k) == pytest.approx(10.5) and np.allclose(g_x, [3.0, 6.0, 12.0])
+    # Everything else runs the jit, with the same derivatives.
+    assert float(jax.jit(jax.grad(energy))(2.0, x)) == pytest.approx(2.5)
+    assert np.allclose(jax.jacfwd(lambda x: prog(2.0, x)["energy"])(x), np.diag([0.0, 2.0, 4.0]))
+    # jax.jacrev vmaps the pullback, which an exported call cannot be: it takes the jit's VJP.
+    assert np.allclose(jax.jacrev(lambda x: prog(2.0, x)["energy"])(x), np.diag([0.0, 2.0, 4.0]))
+    assert np.allclose(jax.vmap(jax.grad(energy))(jnp.array([1.0, 2.0]), jnp.tile(x, (2, 1))),
+                       [2.5, 2.5])
+
+
+def test_a_second_process_takes_the_gradient_from_the_cache(tmp_path):
+    code = textwrap.dedent("""
+        import json, jax, jax.numpy as jnp
+        import antherjax
+        from antherjax.cache import Program
+
+        def spring(k, x):
+            return {"energy": 0.5 * k * x ** 2}
+
+        prog = Program("test-spring-vjp", spring, reverse=True)
+        g = jax.grad(lambda k: prog(k, jnp.arange(3.0))["energy"].sum())(2.0)
+        print(json.dumps([prog.loaded, prog.built, float(g)]))
+    """)
+    first = _fields(_run(code, tmp_path))
+    second = _fields(_run(code, tmp_path))
+    assert first[:2] == (0, 1) and second[:2] == (1, 0)
+    assert first[2] == second[2] == [2.5]

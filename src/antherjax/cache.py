@@ -30,6 +30,7 @@ import tempfile
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 #: Values of `$ANTHERJAX_CACHE` that turn the cache off.
 OFF = ("off", "0", "false", "no", "")
@@ -146,11 +147,12 @@ class Program:
     - `checks`: `"raise"` (default), or `"nan"` to export equinox's run-time checks
       (`eqx.error_if`, host callbacks that cannot be serialised) as NaN outputs, for a
       function whose caller has already checked on the host what they would check.
-    - `reverse`: also export the function's VJP, for calls traced by `jax.grad`/`jax.vjp`
-      (a second entry, built the first time a gradient is asked for); forward mode
-      (`jax.jvp`, `jax.jacfwd`) runs the jit as before. `jax.jacrev` or `vmap` *over* such a
-      gradient fails (JAX has no batching rule for an exported call), so antherjax's entry
-      points do not set it.
+    - `reverse`: also export the function's VJP, for an eager `jax.grad`/`jax.vjp` (one whose
+      primal values are concrete: not inside `jit`; a second entry, built the first time a
+      gradient is asked for). Without it such a gradient traces the whole solver on every
+      call. Every other transformation (`jit`, `jvp`, `vmap`, `jit(grad)`, higher orders)
+      runs the jit as before, and a pullback that is itself transformed (`jax.jacrev`, which
+      vmaps it) takes the jit's VJP, since JAX has no batching rule for an exported call.
     """
 
     def __init__(self, name: str, fn, static_argnums=(), checks: str = "raise",
@@ -175,10 +177,11 @@ class Program:
         dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
         leaves, treedef = jax.tree_util.tree_flatten(dynamic)
         traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
-        if traced and not self.reverse:
+        if traced and not (self.reverse and eager_reverse(leaves)):
             return self.jitted(*args)
-        leaves = [jnp.asarray(leaf) for leaf in leaves]
-        avals = tuple((leaf.shape, str(leaf.dtype)) for leaf in leaves)
+        # Most leaves are jax Arrays already: converting them again costs more than the call.
+        leaves = [leaf if isinstance(leaf, jax.Array) else jnp.asarray(leaf) for leaf in leaves]
+        avals = tuple((leaf.shape, leaf.dtype) for leaf in leaves)
         key = (traced, statics, treedef, avals)
         call = self._calls.get(key)
         if call is None:
@@ -186,15 +189,11 @@ class Program:
                                                     vjp=traced)
         if call is False:
             return self.jitted(*args)
-        if not traced:
-            return call(*leaves)
-        try:  # reverse mode (grad, vjp) runs the exported VJP; forward mode cannot
-            return call(*leaves)
-        except Exception:
-            return self.jitted(*args)
+        return call(*leaves)
 
     def _prepare(self, folder, statics, treedef, avals, n, vjp=False):
         static_text = repr(statics)
+        avals = tuple((shape, str(dtype)) for shape, dtype in avals)
         what = json.dumps([self.name, static_text, str(treedef), avals] + (["vjp"] if vjp else []))
         if re.search(r" at 0x[0-9a-fA-F]+", what):
             self.failures[static_text] = "static arguments have no deterministic repr"
@@ -212,7 +211,50 @@ class Program:
         exp, skeleton = entry
         out_tree = jax.tree_util.tree_structure(skeleton, is_leaf=_is_hole)
         run = jax.jit(exp.call)
+        if vjp:
+            run = self._differentiable(run, exp, statics, treedef, n)
         return lambda *leaves: jax.tree_util.tree_unflatten(out_tree, run(*leaves))
+
+    def _flat(self, statics, treedef, n):
+        """The function of the flat dynamic leaves, returning its output leaves."""
+
+        def flat(*leaves):
+            dynamic = iter(jax.tree_util.tree_unflatten(treedef, leaves))
+            fixed = iter(statics)
+            out = self.fn(*[next(fixed) if i in self.static_argnums else next(dynamic)
+                            for i in range(n)])
+            return jax.tree_util.tree_leaves(out)
+
+        return flat
+
+    def _differentiable(self, run, exp, statics, treedef, n):
+        """`run` with the exported VJP as its reverse-mode derivative.
+
+        JAX's own `Exported.call` does the same, but its backward pass fails when the pullback
+        is vmapped (`jax.jacrev`); this one then falls back to the jit's VJP."""
+        flat = jax.jit(self._flat(statics, treedef, n))
+        exported_vjp = functools.cache(exp.vjp)  # a fresh export traces its VJP when asked
+
+        @jax.custom_vjp
+        def f(*leaves):
+            return run(*leaves)
+
+        def forward(*leaves):
+            return run(*leaves), leaves
+
+        def backward(leaves, cotangents):
+            try:
+                vjp = exported_vjp()
+                expected = vjp.in_avals[len(leaves):]
+                cotangents = [np.zeros(a.shape, jax.dtypes.float0)
+                              if a.dtype == jax.dtypes.float0 else c
+                              for c, a in zip(cotangents, expected)]
+                return tuple(vjp.call(*leaves, *cotangents))
+            except Exception:  # a transformed pullback: no batching rule for exported calls
+                return tuple(jax.vjp(flat, *leaves)[1](list(cotangents)))
+
+        f.defvjp(forward, backward)
+        return f
 
     def _read(self, path, header):
         from jax import export
@@ -302,6 +344,17 @@ class Program:
                         os.remove(os.path.join(folder, old))
         except OSError:
             pass  # a read-only cache: the program still runs, it is just not kept
+
+
+def eager_reverse(leaves) -> bool:
+    """Whether every traced leaf is being linearised by an eager `jax.grad`/`jax.vjp`, its
+    primal a concrete array (so the exported VJP can serve it; see `Program`)."""
+    from jax._src.interpreters import ad  # the linearize tracer has no public name
+
+    return all(not isinstance(leaf, jax.core.Tracer)
+               or (isinstance(leaf, ad.LinearizeTracer)
+                   and not isinstance(leaf.primal, jax.core.Tracer))
+               for leaf in leaves)
 
 
 def program(name: str, static_argnums=(), checks: str = "raise", reverse: bool = False):

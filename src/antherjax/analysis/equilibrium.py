@@ -204,8 +204,10 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
 
 
 #: The compiled equilibrium: concrete calls run its serialised export (no tracing in a fresh
-#: process once the machine has exported it; [`antherjax.cache.Program`][]), traced ones its jit.
-_solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5))
+#: process once the machine has exported it; [`antherjax.cache.Program`][]), an eager
+#: `jax.grad` its exported VJP, other traced calls its jit.
+_solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5),
+                 reverse=True)
 
 #: Branch-location failures of the coarse scan that the full `locate` may still trace.
 _SCAN_FAILURES = (4, 5)

@@ -166,8 +166,9 @@ def transitions_of_vector(p, static, *, case_i: bool = True, fast: bool = True,
     )
 
 
-# Concrete calls run the serialised export (no tracing in a later process; `cache.Program`).
-@program("transitions", static_argnums=(1, 2, 3))
+# Concrete calls run the serialised export (no tracing in a later process; `cache.Program`),
+# an eager `jax.grad` its exported VJP.
+@program("transitions", static_argnums=(1, 2, 3), reverse=True)
 def _transitions(p, static, fast=True, fallback=True) -> Transitions:
     return transitions_of_vector(p, static, fast=fast, fallback=fallback)
 
