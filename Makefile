@@ -26,6 +26,7 @@ demo: $(STAMP)
 	$(BIN)/antherjax demo --out out
 	$(BIN)/antherjax figures --out out
 	$(BIN)/antherjax animate --out out/dehydration_rehydration.gif
+	$(BIN)/antherjax anther --out out/anther.png
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q --durations=15 tests

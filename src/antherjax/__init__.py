@@ -8,7 +8,7 @@ differentiable in the parameters.
 Layers (docs/architecture.md): `antherjax.model` (the physics, jax.numpy only) below
 `antherjax.solvers` (integration, Newton, implicit differentiation, shooting) below
 `antherjax.analysis` (equilibria, transitions, continuation, sweeps, stresses, stiffness,
-phenotypes) and `antherjax.fit` (outlines and parameter estimation), with `antherjax.plots`
+phenotypes, the whole anther) and `antherjax.fit` (outlines and parameter estimation), with `antherjax.plots`
 (the only importer of matplotlib) and `antherjax.cli` on top. This module only re-exports.
 
 **Double precision.** Importing antherjax sets `jax_enable_x64 = True` for the whole
@@ -39,9 +39,11 @@ from .model.params import AntherParams
 
 from .solvers.numerics import Numerics
 
+from .analysis.anther import AntherConfiguration, AntherFront, anther_front
 from .analysis.continuation import BifurcationDiagram, Branch, continuation
 from .analysis.equilibria import Equilibria, equilibria
 from .analysis.equilibrium import Equilibrium, Shape, equilibrium
+from .analysis.profile import AntherProfile, WallProperties, read_profile
 from .analysis.phenotype import (
     PhaseDiagram, Phenotype, Prediction, opening_margin, phase_diagram, predict,
 )
@@ -71,6 +73,9 @@ __all__ = [
     # solvers
     "Numerics",
     # analysis
+    "AntherConfiguration",
+    "AntherFront",
+    "AntherProfile",
     "BifurcationDiagram",
     "Branch",
     "Equilibria",
@@ -82,12 +87,15 @@ __all__ = [
     "Shape",
     "StiffnessResult",
     "Transitions",
+    "WallProperties",
+    "anther_front",
     "continuation",
     "equilibria",
     "equilibrium",
     "opening_margin",
     "phase_diagram",
     "predict",
+    "read_profile",
     "sensitivity",
     "stiffness_from_load",
     "sweep",

@@ -1,5 +1,5 @@
 """Command line: `antherjax equilibrium | transitions | figures | demo | fit | stiffness |
-animate | phenotype | sweep | sensitivity` (`antherjax COMMAND --help`).
+animate | anther | phenotype | sweep | sensitivity` (`antherjax COMMAND --help`).
 
 Errors are one line on stderr and a non-zero exit (set ANTHERJAX_DEBUG=1 for a traceback).
 JAX's persistent compilation cache (`$ANTHERJAX_CACHE`, default `~/.cache/antherjax/jax`;
@@ -17,6 +17,7 @@ import time
 from ..analysis.phenotype import MIN_MOUTH
 from ..analysis.stiffness import DEFAULT_ANTHER_LENGTH_M
 from ..model.constants import LILY_H, LILY_L0, NORMAL_RANGE
+from .anther import add_anther_parser
 from .args import PRESETS, add_param_flags, finite_float, params_from
 from .fitting import cmd_fit, cmd_posterior
 
@@ -385,6 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
                       metavar=("DRY", "WET"), help="lambda_plus range of the sweep")
     add_param_flags(p_an)
     p_an.set_defaults(func=_cmd_animate)
+
+    add_anther_parser(sub)
 
     p_sw = sub.add_parser("sweep", help="one quantity over a design of parameter sets, to CSV")
     _add_study_flags(p_sw, ("opening", "transitions", "equilibrium"),
