@@ -164,11 +164,26 @@ def prior_map(free: FreeMap, priors: dict):
     return np.array(off), np.array(wid)
 
 
-@functools.partial(jax.jit, static_argnums=(4, 5, 6))
-def _warmup(keys, positions, inv_mass, target, free, spec, n_warmup):
+def whitened(target, free, spec, frame):
+    r"""The log density in whitened coordinates η, θ = θ₀ + Lη (`frame` = (θ₀, L), L the
+    Cholesky factor of the Laplace covariance; the Jacobian is constant).
+
+    Why: the posterior's standard deviations span four orders of magnitude (1e-4 in the
+    placement, 1 along the λ0⁺–Φ ridge, in the sampler's coordinates), and BlackJAX's window
+    adaptation, like Stan's, shrinks its covariance estimate towards 1e-3·I. That floor
+    swamped the narrow directions, so the adapted metric was 1000× too wide there and NUTS
+    needed ≈ 50–100 leapfrog steps a draw; in η every direction is O(1) and the shrinkage is
+    harmless."""
+    logdensity, _ = make_log_density(target, free, spec)
+    theta0, chol = frame
+    return lambda eta: logdensity(theta0 + chol @ eta)
+
+
+@functools.partial(jax.jit, static_argnums=(5, 6, 7))
+def _warmup(keys, positions, inv_mass, target, frame, free, spec, n_warmup):
     """Window adaptation of every chain (vmapped): last states and the adapted parameters."""
     blackjax = import_blackjax()
-    logdensity, _ = make_log_density(target, free, spec)
+    logdensity = whitened(target, free, spec, frame)
 
     def one(key, position):
         adapt = blackjax.window_adaptation(
@@ -181,12 +196,13 @@ def _warmup(keys, positions, inv_mass, target, free, spec, n_warmup):
     return jax.vmap(one)(keys, positions)
 
 
-@functools.partial(jax.jit, static_argnums=(5, 6, 7))
-def _sample(keys, states, step_size, inv_mass, target, free, spec, n_draws):
-    """`n_draws` NUTS steps of every chain (vmapped, `lax.scan`): positions, divergences,
-    leapfrog steps and acceptance rates per draw, and the last states."""
+@functools.partial(jax.jit, static_argnums=(6, 7, 8))
+def _sample(keys, states, step_size, inv_mass, target, frame, free, spec, n_draws):
+    """`n_draws` NUTS steps of every chain (vmapped, `lax.scan`) in the whitened coordinates
+    of `frame`: positions, divergences, leapfrog steps and acceptance rates per draw, and the
+    last states."""
     blackjax = import_blackjax()
-    logdensity, _ = make_log_density(target, free, spec)
+    logdensity = whitened(target, free, spec, frame)
 
     def one(key, state, eps, imm):
         kernel = blackjax.nuts(logdensity, step_size=eps, inverse_mass_matrix=imm)
@@ -463,8 +479,11 @@ def sample_posterior(
     vs, _ = value_and_grad_batch(jnp.asarray(starts), target, fmap, fast)
     starts = np.where(np.isfinite(np.asarray(vs))[:, None], starts, theta0)
 
-    states, eps, imm = _warmup(jax.random.split(k_warm, chains), jnp.asarray(starts),
-                               jnp.asarray(cov), target, fmap, fast, int(warmup))
+    chol = np.linalg.cholesky(cov)
+    frame = (jnp.asarray(theta0), jnp.asarray(chol))
+    etas = np.linalg.solve(chol, (starts - theta0).T).T
+    states, eps, imm = _warmup(jax.random.split(k_warm, chains), jnp.asarray(etas),
+                               jnp.eye(d), target, frame, fmap, fast, int(warmup))
     n_chunks = -(-draws // chunk)
     size = min(chunk, draws)
     bar = None
@@ -474,8 +493,8 @@ def sample_posterior(
         bar = tqdm(total=n_chunks * size, desc="posterior", unit="draw", leave=False)
     outs = []
     for key_c in jax.random.split(k_draw, n_chunks):
-        states, out = _sample(jax.random.split(key_c, chains), states, eps, imm, target, fmap,
-                              fast, size)
+        states, out = _sample(jax.random.split(key_c, chains), states, eps, imm, target, frame,
+                              fmap, fast, size)
         outs.append(jax.tree_util.tree_map(np.asarray, out))
         if bar is not None:
             bar.update(size)
@@ -483,6 +502,7 @@ def sample_posterior(
         bar.close()
     pos, div, steps, acc = (np.concatenate([o[i] for o in outs], axis=1)[:, :draws]
                             for i in range(4))
+    pos = theta0 + pos @ chol.T  # back from the whitened coordinates
     # Back to fit coordinates, then natural units.
     zs = np.asarray(jax.vmap(lambda th: to_z(th, target, fmap.size))(
         jnp.asarray(pos.reshape(-1, d)))).reshape(chains, draws, d)
