@@ -445,17 +445,25 @@ def select_case(branches: ClosedBranches, lam_plus, path: str):
     return jnp.where(open_, 3, jnp.where(lam_plus <= upper_ii, 2, 1))
 
 
+#: The largest λ0⁺ error of `locate_near`'s fixed-step samples (measured at the tangency) that
+#: it trusts: 100× below `BOUNDARY_MARGIN`, so no decision near a boundary rests on them.
+NEAR_CHECK = 1e-6
+
+
 def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: int = 5, *,
-                guesses: Numerics, fallback: bool = True) -> ClosedBranches:
+                guesses: Numerics, fallback: bool = True,
+                fixed: FixedStep = FIXED_STEP) -> ClosedBranches:
     r"""What one equilibrium at λ0⁺ along `path` needs of the closed family, and no more.
 
     The opening and the release are closed forms; outside them (an open wall) nothing else is
-    located. Case II is sampled at `n_case_ii` tip angles
-    with the cheap numerics `guesses`; its last sample is the tangency (snap-through), whose
-    λ0⁺ is then known to about the guess tolerance. Only when λ0⁺ lies within
-    `BOUNDARY_MARGIN` of it is the tangency refined at full accuracy. On rehydration the fold
-    decides: every sample has λ0⁺ ≤ the fold, so a λ0⁺ at or below the largest sample is on the
-    stable case II segment for sure, and only above it is the fold refined. Only if λ0⁺
+    located. Case II is sampled at `n_case_ii` tip angles with the fixed-step
+    integration `fixed` (RK4), and its last sample, the tangency (snap-through), is refined at
+    full accuracy; how far that moves it measures the samples' error, and if it exceeds
+    `NEAR_CHECK` the samples are taken again with the adaptive numerics `guesses` (the tangency
+    then refined only when λ0⁺ lies within `BOUNDARY_MARGIN` of it). On rehydration the fold
+    decides: every sample has λ0⁺ ≤ the fold, so a λ0⁺ below the largest sample by more than
+    `BOUNDARY_MARGIN` is on the stable case II segment for sure, and only closer or above it is
+    the fold refined. Only if λ0⁺
     selects case I is that branch followed, in λ0⁺ itself, from the tangency to λ0⁺ in
     `n_case_i` points. If the coarse scan fails anywhere (large steps near a difficult
     wall), the full [`antherjax.analysis.branches.locate`][] is run instead, so no case is
@@ -482,23 +490,41 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
         angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
         return angles, jnp.tile(jnp.stack([0.0, 0.0, lam_open]), (n_case_ii, 1)), jnp.array(True)
 
-    tip_angles, ii, ok_ii = jax.lax.cond(
-        closed, lambda: _case_ii_samples(p, free, coarse, n_case_ii), open_wall)
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
 
     def refine_tangency(row):
         u, _, _, ok = implicit_root(shooting.case_ii_at_tip_angle, static, row, q_tan)
         return jnp.where(ok > 0, u, jnp.full_like(u, jnp.nan))
 
-    near_snap = closed & (jnp.abs(lam_plus - ii[-1, 2]) < BOUNDARY_MARGIN)
-    ii = ii.at[-1].set(jax.lax.cond(near_snap, refine_tangency, lambda r: r, ii[-1]))
-    ok_ii = ok_ii & jnp.all(jnp.isfinite(ii[-1]))
+    def adaptive_samples():
+        tip_angles, ii, ok_ii = _case_ii_samples(p, free, coarse, n_case_ii)
+        near_snap = jnp.abs(lam_plus - ii[-1, 2]) < BOUNDARY_MARGIN
+        ii = ii.at[-1].set(jax.lax.cond(near_snap, refine_tangency, lambda r: r, ii[-1]))
+        return tip_angles, ii, ok_ii & jnp.all(jnp.isfinite(ii[-1]))
+
+    def closed_samples():
+        # Fixed-step samples (4-5x cheaper than adaptive ones), the tangency refined at full
+        # accuracy; how far it moved bounds their error. Trusted only if far below the
+        # margins the decisions below use, else the adaptive samples are taken instead.
+        tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI,
+                                  n_case_ii)
+        start = jnp.stack([0.0, 0.0, free["opening"]])
+        ii, _, ok_ii = tangent_scan(tip_angle_fixed, (formulation, fixed), p, tip_angles, start)
+        u_tan, _, ok_tan = newton_jacobian(shooting.case_ii_at_tip_angle, static, ii[-1], q_tan)
+        moved = jnp.abs(u_tan - ii[-1])
+        trusted = (ok_ii & ok_tan & (moved[2] + 1e-2 * jnp.max(moved[:2]) < NEAR_CHECK)
+                   & jnp.all(jnp.isfinite(u_tan)))
+        return jax.lax.cond(trusted, lambda: (tip_angles, ii.at[-1].set(u_tan), jnp.array(True)),
+                            adaptive_samples)
+
+    tip_angles, ii, ok_ii = jax.lax.cond(closed, closed_samples, open_wall)
 
     k_fold, has_fold = _first_maximum(ii[:, 2])
     estimate = jnp.where(has_fold, fold_estimate(tip_angles, ii, k_fold), ii[k_fold])
     # Below the largest sample the wall is on the stable segment whatever the exact fold is.
     estimate = estimate.at[2].set(jnp.maximum(estimate[2], ii[k_fold, 2]))
-    need_fold = closed & (path == "rehydration") & has_fold & (lam_plus > ii[k_fold, 2])
+    need_fold = (closed & (path == "rehydration") & has_fold
+                 & (lam_plus > ii[k_fold, 2] - BOUNDARY_MARGIN))
 
     def refine_fold(start):
         u, _, _, ok = implicit_root(shooting.case_ii_fold, static, start, p)
