@@ -349,11 +349,13 @@ class Program:
 def eager_reverse(leaves) -> bool:
     """Whether every traced leaf is being linearised by an eager `jax.grad`/`jax.vjp`, its
     primal a concrete array (so the exported VJP can serve it; see `Program`)."""
-    from jax._src.interpreters import ad  # the linearize tracer has no public name
-
+    try:  # the linearize tracer has no public name; another JAX may move it: use the jit
+        from jax._src.interpreters.ad import LinearizeTracer
+    except ImportError:
+        return False
     return all(not isinstance(leaf, jax.core.Tracer)
-               or (isinstance(leaf, ad.LinearizeTracer)
-                   and not isinstance(leaf.primal, jax.core.Tracer))
+               or (isinstance(leaf, LinearizeTracer)
+                   and not isinstance(getattr(leaf, "primal", leaf), jax.core.Tracer))
                for leaf in leaves)
 
 

@@ -562,13 +562,27 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
 
 
 def stable_case_ii_guess(branches: ClosedBranches, lam_plus):
-    """(m0, F) on the stable case II segment (opening → fold) by interpolation in λ0⁺."""
+    r"""(m0, F) on the stable case II segment (opening → fold) by interpolation in λ0⁺.
+
+    The sample with the largest λ0⁺ (`fold_index`) may lie past the fold, on the unstable
+    segment, so with a fold only the samples before it and the fold itself are used; between
+    the last of those and the fold the two segments meet in a parabola,
+    $u - u_f \propto \sqrt{\lambda_f - \lambda_0^+}$, and the guess is interpolated in
+    $\sqrt{\lambda_f - \lambda_0^+}$, so that just below the fold it lies on the stable side
+    (a guess interpolated linearly towards an unstable sample converged to the unstable
+    solution there)."""
     n = branches.case_ii.shape[0]
     idx = jnp.arange(n)
-    before = idx <= branches.fold_index
+    last = jnp.where(branches.has_fold, branches.fold_index - 1, branches.fold_index)
+    before = idx <= last
     xp = jnp.where(before, branches.case_ii[:, 2], branches.fold[2] + 1e-12 * idx)
     fp = jnp.where(before[:, None], branches.case_ii, branches.fold[None, :])
-    return jnp.stack([jnp.interp(lam_plus, xp, fp[:, 0]), jnp.interp(lam_plus, xp, fp[:, 1])])
+    linear = jnp.stack([jnp.interp(lam_plus, xp, fp[:, 0]), jnp.interp(lam_plus, xp, fp[:, 1])])
+    lam_f, u_f = branches.fold[2], branches.fold[:2]
+    lam_a, u_a = branches.case_ii[last, 2], branches.case_ii[last, :2]
+    t = jnp.sqrt(jnp.maximum(lam_f - lam_plus, 0.0) / jnp.maximum(lam_f - lam_a, 1e-300))
+    near = u_f + jnp.clip(t, 0.0, 1.0) * (u_a - u_f)
+    return jnp.where(branches.has_fold & (lam_plus > lam_a), near, linear)
 
 
 def case_i_guess(branches: ClosedBranches, lam_plus):
