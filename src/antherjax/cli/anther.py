@@ -84,7 +84,7 @@ def cmd_anther(args) -> int:
 def add_anther_parser(sub) -> None:
     """Register `anther` on the sub-parsers of `antherjax`."""
     p = sub.add_parser("anther", help="the whole anther: per-station transitions, a 3D picture "
-                       "(.png) or the film of it opening from the tips (.gif)")
+                       "(.png) or the film of it dehydrating and rehydrating (.gif)")
     p.add_argument("--profile", default=None,
                    help="CSV with header z_mm,L0_um,x0_um[,h_um] (mm, micrometres); default: "
                         "the lily profile (L0* 2 mm mid-length, 1 mm at the tips, 10 mm long)")
