@@ -38,7 +38,7 @@ import numpy as np
 from ..cache import program
 from ..errors import ParameterError
 from ..model import rod
-from ..model.constants import NORMAL_RANGE
+from ..model.constants import CASE_NAMES, NORMAL_RANGE
 from ..model.params import AntherParams
 from ..solvers import shooting
 from ..solvers.numerics import DEFAULT, TRANSITIONS_DEFAULT, Numerics
@@ -49,7 +49,6 @@ from .transitions import transitions, transitions_of_vector
 
 #: Bisection steps of the front inside one interval between stations (2⁻⁵⁴ of it).
 BISECTIONS = 54
-CASE_NAMES = {1: "I", 2: "II", 3: "III"}
 
 
 def _pad(n: int) -> int:

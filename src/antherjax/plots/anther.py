@@ -19,11 +19,11 @@ import time
 import numpy as np
 
 from ..errors import InputError, ParameterError
+from ..model.constants import CASE_NAMES
 from .walls import CASE_COLOURS
 
 CASE_LABELS = {"I": "case I (closed, curled)", "II": "case II (closed, tips touching)",
                "III": "case III (open)"}
-_CODES = {1: "I", 2: "II", 3: "III"}
 
 
 def _legend_handles():
@@ -53,7 +53,7 @@ def draw_anther(ax, config, *, lw: float = 1.3):
     and the locule base $[-x_0^*, x_0^*]$ in grey. Returns the Axes."""
     for i, z in enumerate(config.z_mm):
         x, y = config.x_um[i] / 1e3, config.y_um[i] / 1e3
-        colour = CASE_COLOURS[_CODES.get(int(config.case_code[i]), "III")]
+        colour = CASE_COLOURS[CASE_NAMES.get(int(config.case_code[i]), "III")]
         zs = np.full_like(x, z)
         ax.plot(x, zs, y, color=colour, lw=lw)
         ax.plot(-x, zs, y, color=colour, lw=lw)
