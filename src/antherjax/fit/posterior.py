@@ -474,14 +474,12 @@ def sample_posterior(
     k_start, k_warm, k_draw = jax.random.split(key, 3)
     if cov is None:
         cov = np.diag((1e-3 * (1.0 + np.abs(theta0))) ** 2)
-    jitter = np.asarray(jax.random.normal(k_start, (chains, d)))
-    starts = theta0 + jitter @ np.linalg.cholesky(cov).T
-    vs, _ = value_and_grad_batch(jnp.asarray(starts), target, fmap, fast)
-    starts = np.where(np.isfinite(np.asarray(vs))[:, None], starts, theta0)
-
     chol = np.linalg.cholesky(cov)
     frame = (jnp.asarray(theta0), jnp.asarray(chol))
-    etas = np.linalg.solve(chol, (starts - theta0).T).T
+    # The starts, jittered by the Laplace covariance, are standard normal in η.
+    etas = np.asarray(jax.random.normal(k_start, (chains, d)))
+    vs, _ = value_and_grad_batch(jnp.asarray(theta0 + etas @ chol.T), target, fmap, fast)
+    etas = np.where(np.isfinite(np.asarray(vs))[:, None], etas, 0.0)
     states, eps, imm = _warmup(jax.random.split(k_warm, chains), jnp.asarray(etas),
                                jnp.eye(d), target, frame, fmap, fast, int(warmup))
     n_chunks = -(-draws // chunk)
