@@ -215,17 +215,16 @@ class Program:
             run = self._differentiable(run, exp, statics, treedef, n)
         return lambda *leaves: jax.tree_util.tree_unflatten(out_tree, run(*leaves))
 
+    def _apply(self, statics, treedef, n, leaves):
+        """The function on the flat dynamic leaves and the static arguments (its output tree)."""
+        dynamic = iter(jax.tree_util.tree_unflatten(treedef, leaves))
+        fixed = iter(statics)
+        return self.fn(*[next(fixed) if i in self.static_argnums else next(dynamic)
+                         for i in range(n)])
+
     def _flat(self, statics, treedef, n):
         """The function of the flat dynamic leaves, returning its output leaves."""
-
-        def flat(*leaves):
-            dynamic = iter(jax.tree_util.tree_unflatten(treedef, leaves))
-            fixed = iter(statics)
-            out = self.fn(*[next(fixed) if i in self.static_argnums else next(dynamic)
-                            for i in range(n)])
-            return jax.tree_util.tree_leaves(out)
-
-        return flat
+        return lambda *leaves: jax.tree_util.tree_leaves(self._apply(statics, treedef, n, leaves))
 
     def _differentiable(self, run, exp, statics, treedef, n):
         """`run` with the exported VJP as its reverse-mode derivative.
@@ -287,10 +286,7 @@ class Program:
         shapes = {}
 
         def flat(*leaves):
-            dynamic = iter(jax.tree_util.tree_unflatten(treedef, leaves))
-            fixed = iter(statics)
-            out = self.fn(*[next(fixed) if i in self.static_argnums else next(dynamic)
-                            for i in range(n)])
+            out = self._apply(statics, treedef, n, leaves)
             # Outputs leave as a flat list; their structure (equinox Modules and named
             # tuples included) is kept beside the program as a skeleton with holes.
             out_leaves, out_tree = jax.tree_util.tree_flatten(out)
