@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -108,16 +109,13 @@ def _fit_batch(args) -> int:
     sink = CsvRows(args.out, args.free) if args.out else None
     timer = _compiling_notice() if len(args.files) == 1 else None
     start = time.perf_counter()
-    try:
+    with contextlib.ExitStack() as stack:
+        if timer is not None:
+            stack.callback(timer.cancel)
         if sink is not None:
-            sink.__enter__()
+            stack.enter_context(sink)
         rows = fit_files(args.files, args.L0, params, pixel_size_um=args.pixel_size,
                          on_row=on_row, **options)
-    finally:
-        if timer is not None:
-            timer.cancel()
-        if sink is not None:
-            sink.__exit__(None, None, None)
     failed = sum(1 for r in rows if r["error"])
     unconverged = sum(1 for r in rows if not r["error"] and not r["converged"])
     inadequate = sum(1 for r in rows if not r["error"] and not r["adequate"])
