@@ -65,3 +65,25 @@ def test_untrusted_reason_is_worded():
     from antherjax.analysis.branches import REASONS
 
     assert "fixed-step" in REASONS[UNTRUSTED]
+
+
+def test_stable_guess_near_a_fold_before_the_second_sample_uses_the_opening():
+    """With the fold between samples 0 (the opening) and 1, the guess just below the fold lies
+    on the parabola through the opening, not towards the last (unstable) sample."""
+    import jax.numpy as jnp
+
+    from antherjax.analysis.branches import ClosedBranches, stable_case_ii_guess
+
+    case_ii = jnp.array([[1.0, 2.0, 1.50], [3.0, 4.0, 1.40], [5.0, 6.0, 1.30], [7.0, 8.0, 1.20]])
+    fold = jnp.array([2.0, 3.0, 1.52])
+    z = jnp.zeros(())
+    branches = ClosedBranches(
+        opening=jnp.array(1.50), opening_tip_angle=z, release=z, release_contact=z,
+        tip_angle=jnp.zeros(4), case_ii=case_ii, contact=jnp.zeros(2), case_i=jnp.zeros((2, 3)),
+        fold_index=jnp.array(0), fold=fold, has_fold=jnp.array(True),
+        always_open=jnp.array(False), ok=jnp.array(True), reason=jnp.array(0))
+    lam = 1.51
+    t = math.sqrt((1.52 - lam) / (1.52 - 1.50))
+    expected = np.array([2.0, 3.0]) + t * (np.array([1.0, 2.0]) - np.array([2.0, 3.0]))
+    np.testing.assert_allclose(np.asarray(stable_case_ii_guess(branches, lam)), expected,
+                               rtol=1e-12)

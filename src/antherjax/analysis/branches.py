@@ -573,7 +573,10 @@ def stable_case_ii_guess(branches: ClosedBranches, lam_plus):
     solution there)."""
     n = branches.case_ii.shape[0]
     idx = jnp.arange(n)
-    last = jnp.where(branches.has_fold, branches.fold_index - 1, branches.fold_index)
+    # Sample 0 is the opening, on the stable segment even when it is the largest sample
+    # (a fold before sample 1): never index -1.
+    last = jnp.maximum(jnp.where(branches.has_fold, branches.fold_index - 1,
+                                 branches.fold_index), 0)
     before = idx <= last
     xp = jnp.where(before, branches.case_ii[:, 2], branches.fold[2] + 1e-12 * idx)
     fp = jnp.where(before[:, None], branches.case_ii, branches.fold[None, :])
