@@ -1,6 +1,7 @@
 """Corner plot of a [`antherjax.Posterior`][] (plain matplotlib): histograms of each free
 parameter on the diagonal, the pairs' draws below it, and the point fit's Laplace
-approximation (normal density, 1σ and 2σ ellipses) over them."""
+approximation (normal density, 1σ and 2σ ellipses) over them, every panel framed on the
+draws (the title says when the Laplace approximation reaches beyond that frame)."""
 
 from __future__ import annotations
 
@@ -34,6 +35,16 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
     flat = {n: np.asarray(post.samples[n]).ravel() for n in names}
     total = len(flat[names[0]])
     pick = rng.choice(total, size=min(total, max_points), replace=False)
+    # Every panel is framed on the draws: on a ridge the point fit's Laplace error bars can be
+    # 10x the posterior's, and autoscaling to its ellipse hid the draws in a few pixels.
+    limits = {}
+    for n in names:
+        lo, hi = float(np.min(flat[n])), float(np.max(flat[n]))
+        pad = 0.08 * (hi - lo) if hi > lo else 0.05 * max(abs(lo), 1e-12)
+        limits[n] = (lo - pad, hi + pad)
+    wider = lap is not None and any(
+        lap[0][i] - 2 * np.sqrt(lap[1][i, i]) < limits[n][0]
+        or lap[0][i] + 2 * np.sqrt(lap[1][i, i]) > limits[n][1] for i, n in enumerate(names))
     for i, a in enumerate(names):
         for j, b in enumerate(names):
             ax = axes[i, j]
@@ -44,7 +55,7 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
                 ax.hist(flat[a], bins=bins, density=True, color="0.6", label="posterior")
                 if lap is not None:
                     m, s = lap[0][i], np.sqrt(lap[1][i, i])
-                    x = np.linspace(*ax.get_xlim(), 200)
+                    x = np.linspace(*limits[a], 200)
                     ax.plot(x, np.exp(-0.5 * ((x - m) / s) ** 2) / (s * np.sqrt(2 * np.pi)),
                             color="C3", lw=1.2, label="point fit (Laplace)")
                 q = post.summary[a]
@@ -67,6 +78,8 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
                     for r in (1.0, 2.0):
                         e = v @ (np.sqrt(np.maximum(w, 0))[:, None] * circle * r)
                         ax.plot(m[0] + e[0], m[1] + e[1], color="C3", lw=1.0)
+                ax.set_ylim(*limits[a])
+            ax.set_xlim(*limits[b])
             if i == k - 1:
                 ax.set_xlabel(LABELS.get(b, b))
             else:
@@ -76,7 +89,8 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
             elif j > 0:
                 ax.set_yticklabels([])
     fig.suptitle(f"Posterior, case {post.case}: {post.chains} chains × {post.draws} draws, "
-                 f"{post.divergences} divergences (red: point fit ± 1σ, 2σ)", fontsize=10)
+                 f"{post.divergences} divergences (red: point fit ± 1σ, 2σ"
+                 + ("; it reaches beyond the frame" if wider else "") + ")", fontsize=10)
     if path is not None:
         fig.savefig(path, dpi=150, bbox_inches="tight")
     return fig
