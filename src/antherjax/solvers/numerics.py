@@ -8,9 +8,11 @@ about 0.5 ms warm; Tsit5 and Dopri8 were slower at equal error on this problem
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import diffrax
+import jax
 
 from ..model.rod import vector_field
 
@@ -78,6 +80,18 @@ def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=N
     replaces `numerics.rtol` and `numerics.atol` and may be a traced array (one compilation for a
     whole work-precision sweep).
     """
+    adjoint = diffrax.ForwardMode() if adjoint is None else adjoint
+    # One jitted function with the settings static: tracing a diffrax solve costs ~0.1-0.5 s of
+    # Python, and a first equilibrium traces ~18 Newton solves of a handful of distinct
+    # integrations. Inside an outer trace, a jit of a module-level function is traced once per
+    # (settings, shapes) and process, and its JVP and batched forms are cached too, so repeated
+    # integrations cost nothing more to trace. XLA inlines the call: the compiled program and its
+    # run time are unchanged.
+    return _integrate(state0, p, nx, ny, scale, ts, tolerance, formulation, numerics, adjoint)
+
+
+@functools.partial(jax.jit, static_argnums=(7, 8, 9))
+def _integrate(state0, p, nx, ny, scale, ts, tolerance, formulation, numerics, adjoint):
     solver = _make_solver(numerics.solver)
     term = diffrax.ODETerm(lambda s, y, a: vector_field(s, y, a, formulation))
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts)
@@ -95,9 +109,8 @@ def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=N
             atol=numerics.atol if tolerance is None else tolerance,
         ),
         max_steps=numerics.max_steps,
-        adjoint=diffrax.ForwardMode() if adjoint is None else adjoint,
+        adjoint=adjoint,
         throw=False,
     )
     ys = sol.ys[0] if ts is None else sol.ys
     return ys, sol.result == diffrax.RESULTS.successful, sol.stats["num_steps"]
-
