@@ -180,7 +180,7 @@ class Program:
         if traced and not (self.reverse and eager_reverse(leaves)):
             return self.jitted(*args)
         # Most leaves are jax Arrays already: converting them again costs more than the call.
-        leaves = [leaf if isinstance(leaf, jax.Array) else jnp.asarray(leaf) for leaf in leaves]
+        leaves = [leaf if isinstance(leaf, jax.Array) else to_device(leaf) for leaf in leaves]
         avals = tuple((leaf.shape, leaf.dtype) for leaf in leaves)
         key = (traced, statics, treedef, avals)
         call = self._calls.get(key)
@@ -340,6 +340,16 @@ class Program:
                         os.remove(os.path.join(folder, old))
         except OSError:
             pass  # a read-only cache: the program still runs, it is just not kept
+
+
+def to_device(x):
+    """A host value (NumPy array or scalar) as a jax Array, without compiling anything:
+    `jnp.asarray` of a NumPy array runs a small jitted copy, one compiled (or, in a fresh
+    process, loaded) program per shape and dtype. jax Arrays and tracers pass through."""
+    if isinstance(x, jax.Array):
+        return x
+    x = np.asarray(x)
+    return jax.device_put(x) if x.dtype.kind in "fiub" else jnp.asarray(x)
 
 
 def eager_reverse(leaves) -> bool:

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..cache import program
+from ..cache import program, to_device
 from ..model import rod
 from ..solvers import shooting
 from ..solvers.implicit import implicit_root
@@ -105,4 +105,4 @@ def wall_at(p, u, spec: WallSpec):
     """The wall of the equilibrium of `spec.case` with known unknowns `u` at `p` (Newton
     re-converges from them at once): (x, y, `CaseState`, converged). One compilation per
     `WallSpec` serves every fit."""
-    return _wall_jit(jnp.asarray(p), jnp.asarray(u), spec)
+    return _wall_jit(to_device(p), to_device(u), spec)

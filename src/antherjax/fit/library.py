@@ -15,10 +15,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import jax.numpy as jnp
 import numpy as np
 
 from ..analysis.equilibrium import equilibrium
+from ..cache import to_device
 from .curve import WallSpec, wall_at
 from .geometry import circle_curvature, place_on_curves
 from .misfit import Problem
@@ -110,13 +110,13 @@ def best_starts(prob: Problem, libs: dict, params, tr, open_spec: WallSpec, *,
     `Start`). With `from_curvature`, case III also tries the free arc with the outline's own
     curvature (it covers walls opened wider than the library reaches); `open_spec` is case
     III's wall (the libraries' walls have its `n_model` points)."""
-    data, w = jnp.asarray(prob.data), jnp.asarray(prob.sw**2)
+    data, w = to_device(prob.data), to_device(prob.sw**2)
     sub = np.unique(np.linspace(0, open_spec.n_model - 1, SCAN_POINTS).round().astype(int))
     starts = {}
     for case, lib in libs.items():
         if lib is None:
             continue
-        placed = place_on_curves(data, w, jnp.asarray(lib.curves[:, sub]))
+        placed = place_on_curves(data, w, to_device(lib.curves[:, sub]))
         cost, rot, t = (np.asarray(a) for a in placed)
         j = int(np.argmin(cost))
         starts[case] = Start(float(cost[j]), lib.p[j], lib.u[j], float(rot[j]), t[j])
@@ -127,7 +127,7 @@ def best_starts(prob: Problem, libs: dict, params, tr, open_spec: WallSpec, *,
         p = params.to_vector(max(lam, 0.05))
         cx, cy, _, _ = wall_at(p, np.zeros(3), open_spec)
         cost, rot, t = (np.asarray(a)[0] for a in place_on_curves(
-            data, w, jnp.stack([cx, cy], -1)[None, sub]))
+            data, w, np.stack([np.asarray(cx), np.asarray(cy)], -1)[None, sub]))
         if float(cost) < starts[3].cost:
             starts[3] = Start(float(cost), np.asarray(p), np.zeros(3), float(rot), t)
     return starts

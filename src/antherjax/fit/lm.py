@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ..cache import program
+from ..cache import program, to_device
 from .curve import CaseState
 from .misfit import FAILED_RESIDUAL, MisfitSpec, Problem, ResidualArgs, anchored, jacobian, residual
 
@@ -95,11 +95,11 @@ def _lm_core(z0, args, spec, settings):
 
 def run_lm(z0, args: ResidualArgs, spec: MisfitSpec, settings: LMSettings) -> LMRun:
     """Levenberg–Marquardt from z0, then the residual Jacobian at the solution."""
-    z, success, steps = _lm_core(jnp.asarray(z0), args, spec, settings)
+    z, success, steps = _lm_core(to_device(z0), args, spec, settings)
     jac, res = jacobian(z, args, spec)
     return LMRun(z=np.asarray(z), r=np.asarray(res.r), jac=np.asarray(jac), x=np.asarray(res.x),
                  y=np.asarray(res.y), state=CaseState(*(float(v) for v in res.state)),
-                 success=bool(success & res.ok), steps=int(steps), d=np.asarray(res.d),
+                 success=bool(success) and bool(res.ok), steps=int(steps), d=np.asarray(res.d),
                  foot=np.asarray(res.foot), L0_um=float(res.L0_um), last_ok=bool(res.ok))
 
 

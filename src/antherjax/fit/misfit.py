@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..cache import program
+from ..cache import program, to_device
 from ..errors import ParameterError
 from .curve import CaseState, WallSpec, case_wall, sensitivity
 from .free import FreeMap
@@ -98,13 +98,13 @@ def check_loss(loss: str) -> str:
     return loss
 
 
-def _ratio(x2, small, exact, series):
+def _ratio(x2, small, exact, series, xp=jnp):
     """`exact(x2)`, or its series where x2 is tiny (gradient-safe double where)."""
     tiny = x2 < small
-    return jnp.where(tiny, series(x2), exact(jnp.where(tiny, 1.0, x2)))
+    return xp.where(tiny, series(x2), exact(xp.where(tiny, 1.0, x2)))
 
 
-def robust(d, scale, loss: str):
+def robust(d, scale, loss: str, xp=jnp):
     r"""Signed residual $\tilde r = d\,g(d^2/c^2)$ with $\tilde r^2 = 2\rho(d)$ (traceable;
     smooth in d except Huber's kink of ρ'' at |d| = c).
 
@@ -114,18 +114,21 @@ def robust(d, scale, loss: str):
     - `"huber"`: $\rho = d^2/2$ for |d| ≤ c, $c|d| - c^2/2$ beyond;
     - `"cauchy"`: $\rho = \tfrac{c^2}{2}\log(1 + d^2/c^2)$ (redescending: far points lose their
       influence altogether; not convex).
+
+    `xp`: the array module (`numpy` on the host: eager `jax.numpy` would load one small
+    compiled program per operation).
     """
     if loss == "linear":
         return d
     x2 = (d / scale) ** 2
     if loss == "soft_l1":
-        g = jnp.sqrt(2.0 / (1.0 + jnp.sqrt(1.0 + x2)))
+        g = xp.sqrt(2.0 / (1.0 + xp.sqrt(1.0 + x2)))
     elif loss == "huber":
-        g = _ratio(x2, 1.0, lambda v: jnp.sqrt((2.0 * jnp.sqrt(v) - 1.0) / v),
-                   lambda v: jnp.ones_like(v))
+        g = _ratio(x2, 1.0, lambda v: xp.sqrt((2.0 * xp.sqrt(v) - 1.0) / v),
+                   lambda v: xp.ones_like(v), xp)
     else:
-        g = _ratio(x2, 1e-6, lambda v: jnp.sqrt(jnp.log1p(v) / v),
-                   lambda v: 1.0 - v / 4.0)
+        g = _ratio(x2, 1e-6, lambda v: xp.sqrt(xp.log1p(v) / v),
+                   lambda v: 1.0 - v / 4.0, xp)
     return d * g
 
 
@@ -161,7 +164,7 @@ def slope(d, scale, loss: str) -> np.ndarray:
     d = np.asarray(d, dtype=float)
     if loss == "linear":
         return np.ones_like(d)
-    rt = np.asarray(robust(jnp.asarray(d), scale, loss))
+    rt = robust(d, float(scale), loss, xp=np)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = influence(d, scale, loss) / rt
     return np.where(np.abs(d) > 1e-12 * scale, out, 1.0)
@@ -195,8 +198,8 @@ class ResidualArgs(NamedTuple):
     @classmethod
     def of(cls, p_base, p_anchor, u_anchor, prob: Problem, L0_um: float,
            scale: float = 1.0) -> "ResidualArgs":
-        return cls(jnp.asarray(p_base), jnp.asarray(p_anchor), jnp.asarray(u_anchor),
-                   jnp.asarray(prob.data), jnp.asarray(prob.sw), float(L0_um), float(scale))
+        return cls(to_device(p_base), to_device(p_anchor), to_device(u_anchor),
+                   to_device(prob.data), to_device(prob.sw), float(L0_um), float(scale))
 
 
 class Residual(NamedTuple):

@@ -37,7 +37,6 @@ import time
 from typing import NamedTuple, Sequence
 
 import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 
 from ..analysis.equilibrium import equilibrium
@@ -146,8 +145,8 @@ class Verdict(NamedTuple):
 def admissibility_note(case: int, state: CaseState) -> str:
     """"" if the fitted equilibrium is admissible, else why not (with the offending value)."""
     code = int(shooting.inadmissibility(
-        case, jnp.asarray(state.contact_force), jnp.asarray(state.contact_s),
-        jnp.asarray(state.tip_angle), jnp.asarray(state.min_x)))
+        case, np.float64(state.contact_force), np.float64(state.contact_s),
+        np.float64(state.tip_angle), np.float64(state.min_x), xp=np))
     detail = {3: f": s_c = {state.contact_s:.3g}", 4: f" F = {state.contact_force:.3g}"}
     return shooting.INADMISSIBLE[code] + detail.get(code, "")
 

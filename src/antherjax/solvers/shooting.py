@@ -87,16 +87,18 @@ def boundary_residual(case: str, end):
     raise ValueError(f"case must be 'I' or 'II', got {case!r}")
 
 
-def inadmissibility(case_code, force, contact_s, tip_angle, min_x=jnp.inf, tol=ADMISSIBLE_TOL):
+def inadmissibility(case_code, force, contact_s, tip_angle, min_x=jnp.inf, tol=ADMISSIBLE_TOL,
+                    xp=jnp):
     r"""0 if a converged state is admissible (MODEL.md §3), else the code of the first violated
     condition (see `INADMISSIBLE`).
 
     Case I needs $0 < s_c \le 1$ and $F \ge 0$; case II $F \ge 0$ and $\theta(1) \le 3\pi/2$;
     every case $x \ge 0$ along the wall when its smallest `min_x` is given. All bounds have the
-    slack `tol`. Traceable; case codes 1, 2, 3 as in [`antherjax.Equilibrium`][].
+    slack `tol`. Traceable; case codes 1, 2, 3 as in [`antherjax.Equilibrium`][]. `xp=numpy`
+    on the host (eager `jax.numpy` loads one small compiled program per operation).
     """
-    finite = jnp.isfinite(force) & jnp.isfinite(tip_angle) & ~jnp.isnan(min_x)
-    return jnp.select(
+    finite = xp.isfinite(force) & xp.isfinite(tip_angle) & ~xp.isnan(min_x)
+    return xp.select(
         [
             ~finite,
             min_x < -tol,
