@@ -9,9 +9,8 @@ from antherjax.solvers import numerics, shooting
 
 
 def _end(p, m0, force, settings):
-    end, ok, _ = numerics.integrate(shooting.initial_state(p, m0), p, force, jnp.zeros(()), 1.0,
-                                    formulation="thin", numerics=settings)
-    return jnp.where(ok, end, jnp.nan)
+    """The case II shooting end state (through `numerics.integrate`), a function of m0."""
+    return shooting.case_ii(jnp.stack([m0, jnp.asarray(force, float)]), p, ("thin", settings))[1]
 
 
 def test_an_integration_is_traced_once_per_process(monkeypatch):
