@@ -179,8 +179,11 @@ class Program:
         traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
         if traced and not (self.reverse and eager_reverse(leaves)):
             return self.jitted(*args)
-        # Most leaves are jax Arrays already: converting them again costs more than the call.
-        leaves = [leaf if isinstance(leaf, jax.Array) else to_device(leaf) for leaf in leaves]
+        # jax and NumPy arrays go to the jit as they are: it moves a NumPy array in its C++
+        # dispatch, whereas a `jax.device_put` first costs ~0.3 ms of a ~1 ms warm equilibrium.
+        # Python scalars become NumPy arrays (no weak type for the exported program's avals).
+        leaves = [leaf if isinstance(leaf, (jax.Array, np.ndarray)) else np.asarray(leaf)
+                  for leaf in leaves]
         avals = tuple((leaf.shape, leaf.dtype) for leaf in leaves)
         key = (traced, statics, treedef, avals)
         call = self._calls.get(key)

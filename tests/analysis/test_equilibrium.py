@@ -117,6 +117,31 @@ def test_non_convergence_is_reported_never_returned(lily, lily_transitions):
     assert not eq.converged and int(eq.result) == 1
 
 
+@pytest.mark.parametrize(
+    "lam, path, numerics",
+    [
+        (1.9, "dehydration", Numerics()),
+        (1.75, "dehydration", Numerics()),
+        (1.75, "rehydration", Numerics()),
+        (1.6, "dehydration", Numerics()),
+        (1.3, "dehydration", Numerics()),
+        (1.6, "dehydration", Numerics(max_newton=1)),  # result 1, decided on the host
+    ],
+)
+def test_host_chosen_case_matches_the_traced_switch(lily, lily_transitions, lam, path, numerics):
+    # A concrete call with known branches picks its case and result code on the host and
+    # compiles that case alone; a traced λ0⁺ takes the lax.switch program. Same answer.
+    host = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions,
+                          numerics=numerics, throw=False)
+    traced = jax.jit(lambda l: aj.equilibrium(lily, l, path=path, transitions=lily_transitions,
+                                              numerics=numerics, throw=False))(lam)
+    assert int(host.case_code) == int(traced.case_code)
+    assert int(host.result) == int(traced.result)
+    for name in ("moment_base", "contact_force", "y_symmetry"):
+        a, b = float(getattr(host, name)), float(getattr(traced, name))
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-14), name
+
+
 def test_no_recompilation_across_parameter_values(lily, lily_transitions):
     aj.equilibrium(lily, 1.6, transitions=lily_transitions)  # warm
     events = []

@@ -432,17 +432,19 @@ def _on_grid(b: ClosedBranches, n_case_i: int) -> ClosedBranches:
     )
 
 
-def select_case(branches: ClosedBranches, lam_plus, path: str):
+def select_case(branches: ClosedBranches, lam_plus, path: str, xp=jnp):
     """Case code (1, 2, 3) reached along `path` at λ0⁺ (see [`antherjax.analysis.equilibrium`][]).
 
     Open when the free arc is admissible: below the opening, or above the release (which for
     wide locules can come before the snap-through: the closed family then ends there).
     Otherwise case II up to the snap-through on dehydration, up to the fold on rehydration.
+    `xp=numpy` decides on the host, from the same float64 values and comparisons (so the same
+    case), for a concrete call that then runs only that case's program.
     """
-    snap_through = branches.case_ii[-1, 2]
-    upper_ii = snap_through if path == "dehydration" else branches.fold[2]
-    open_ = (lam_plus <= branches.opening) | (lam_plus > branches.release)
-    return jnp.where(open_, 3, jnp.where(lam_plus <= upper_ii, 2, 1))
+    snap_through = xp.asarray(branches.case_ii)[-1, 2]
+    upper_ii = snap_through if path == "dehydration" else xp.asarray(branches.fold)[2]
+    open_ = (lam_plus <= xp.asarray(branches.opening)) | (lam_plus > xp.asarray(branches.release))
+    return xp.where(open_, 3, xp.where(lam_plus <= upper_ii, 2, 1))
 
 
 #: The largest λ0⁺ error of `locate_near`'s fixed-step samples (measured at the tangency) that

@@ -160,6 +160,32 @@ def _case_i(p, branches, static):
     return u[0], u[1], u[2], end, conv
 
 
+def result_code(p, branches_ok, always_open, case, conv, force, contact_s, tip_angle, xp=jnp):
+    """The `result` of an equilibrium (a code of `RESULTS`) from its solve; traceable, or on
+    the host with `xp=numpy`."""
+    admissible = shooting.inadmissibility(case, force, contact_s, tip_angle, xp=xp) == 0
+    # λ = (N·t + αλ0⁻ + αβλ0⁺)/(α(1+β)) ≥ (−F + αλ0⁻ + αβλ0⁺)/(α(1+β)) since |N·t| ≤ F.
+    stretch_ok = force < p[rod.ALPHA] * (p[rod.LAMBDA_MINUS] + p[rod.BETA] * p[rod.LAMBDA_PLUS])
+    return xp.select(
+        [~branches_ok & ~(always_open & (case == 3)), conv == 0, ~admissible, ~stretch_ok],
+        [2, 1, 3, 4],
+        0,
+    )
+
+
+def _fields(p, case, m0, force, sc, tip):
+    return dict(
+        lambda_plus=p[rod.LAMBDA_PLUS],
+        case_code=case,
+        moment_base=m0,
+        contact_force=force,
+        contact_s=sc,
+        y_symmetry=tip[1],
+        tip=tip,
+        stable=jnp.ones((), dtype=bool),
+    )
+
+
 def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Numerics,
                           fallback: bool = True):
     """The equilibrium of the packed parameter vector `p` (traceable; vmappable for sweeps).
@@ -181,26 +207,32 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
             lambda: _case_iii(p, static),
         ],
     )
-    admissible = shooting.inadmissibility(case, force, sc, tip[2]) == 0
-    # λ = (N·t + αλ0⁻ + αβλ0⁺)/(α(1+β)) ≥ (−F + αλ0⁻ + αβλ0⁺)/(α(1+β)) since |N·t| ≤ F.
-    stretch_ok = force < p[rod.ALPHA] * (p[rod.LAMBDA_MINUS] + p[rod.BETA] * lam_plus)
-    result = jnp.select(
-        [~branches.ok & ~(branches.always_open & (case == 3)), conv == 0, ~admissible, ~stretch_ok],
-        [2, 1, 3, 4],
-        0,
-    )
-    fields = dict(
-        lambda_plus=lam_plus,
-        case_code=case,
-        moment_base=m0,
-        contact_force=force,
-        contact_s=sc,
-        y_symmetry=tip[1],
-        tip=tip,
-        stable=jnp.ones((), dtype=bool),
-        result=result,
-    )
+    fields = _fields(p, case, m0, force, sc, tip)
+    fields["result"] = result_code(p, branches.ok, branches.always_open, case, conv, force, sc,
+                                   tip[2])
     return fields, branches.reason
+
+
+def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int):
+    """Only the solve of `case` (1, 2, 3), which `select_case` chose on the host for these
+    concrete `branches`; the caller computes `result` on the host ([`result_code`][]).
+
+    Why not `equilibrium_of_vector`: XLA's CPU runtime ran its program about 0.3 ms slower
+    than the case II solve alone (the untaken case I branch of the `lax.switch`), and the
+    scalar admissibility checks after the solve cost another 0.15-0.2 ms inside it (wild
+    type, λ0⁺ = 1.61; the solve alone 0.43 ms) — half of a warm call.
+
+    **Returns:** the fields of an [`antherjax.Equilibrium`][] but `result`, and Newton's
+    convergence flag.
+    """
+    static = (formulation, numerics)
+    if case == 1:
+        m0, force, sc, tip, conv = _case_i(p, branches, static)
+    elif case == 2:
+        m0, force, sc, tip, conv = _case_ii(p, branches, static)
+    else:
+        m0, force, sc, tip, conv = _case_iii(p, static)
+    return _fields(p, jnp.asarray(case), m0, force, sc, tip), conv
 
 
 #: The compiled equilibrium: concrete calls run its serialised export (no tracing in a fresh
@@ -208,6 +240,22 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
 #: `jax.grad` its exported VJP, other traced calls its jit.
 _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5),
                  reverse=True)
+#: A concrete call whose closed family is known (cached, or given) runs only its case.
+_solve_case = Program("equilibrium-case", case_of_vector, static_argnums=(2, 3, 4))
+
+
+def _solve_known_case(p, branches, formulation, path, numerics):
+    """The fields of a concrete equilibrium whose `branches` are concrete: the case chosen on
+    the host, its solve compiled alone, the result code computed on the host."""
+    case = int(select_case(branches, float(p[rod.LAMBDA_PLUS]), path, xp=np))
+    fields, conv = _solve_case(p, branches, formulation, numerics, case)
+    fields["result"] = np.asarray(result_code(
+        np.asarray(p), np.asarray(branches.ok), np.asarray(branches.always_open), case,
+        np.asarray(conv), np.asarray(fields["contact_force"]), np.asarray(fields["contact_s"]),
+        np.asarray(fields["tip"])[2], xp=np,
+    ))
+    return fields, branches.reason
+
 
 #: Branch-location failures of the coarse scan that the full `locate` may still trace.
 _SCAN_FAILURES = (4, 5)
@@ -262,7 +310,8 @@ def equilibrium(
     if path not in ("dehydration", "rehydration"):
         raise ParameterError(f"path must be 'dehydration' or 'rehydration', got {path!r}")
     _check_lambda_plus(lambda_plus)
-    p = params.to_vector(lambda_plus)
+    # Through the class: a bound method of an equinox Module is built as a Module (~30 µs).
+    p = AntherParams.to_vector(params, lambda_plus)
     branches = _branches_of(transitions)
     if branches is None:
         # A parameter set met before has its closed family cached; a new one gets only what
@@ -271,11 +320,14 @@ def equilibrium(
     # Concrete calls retry a failed coarse scan on the host with the whole family (compiled
     # only if ever needed); traced calls carry that fallback inside the program.
     concrete = is_concrete(p)
-    fields, reason = _solve(p, branches, params.formulation, path, numerics, not concrete)
+    if concrete and branches is not None and is_concrete(branches.opening):
+        fields, reason = _solve_known_case(p, branches, params.formulation, path, numerics)
+    else:
+        fields, reason = _solve(p, branches, params.formulation, path, numerics, not concrete)
     if (branches is None and concrete and int(fields["result"]) == 2
             and int(reason) in _SCAN_FAILURES):
         branches = closed_family(params, numerics, force=True)
-        fields, reason = _solve(p, branches, params.formulation, path, numerics, True)
+        fields, reason = _solve_known_case(p, branches, params.formulation, path, numerics)
     eq = Equilibrium(params=params, numerics=numerics, **fields)
     if throw:
         if is_concrete(eq.result):
