@@ -9,7 +9,8 @@ Rows (wild type unless said; medians of warm calls):
   cached), against the same `solve_bvp`;
 - `jax.grad` of F through the public call (jitted), against the jitted forward call;
 - `aj.transitions(new_params)`;
-- `aj.equilibria(params, lambdas)` per point, against `equilibrium` per point.
+- `aj.equilibria(params, lambdas)` per point: 64 λ0⁺ across all three cases, and 64 in case II
+  only and in case I only.
 
     .venv/bin/python benchmarks/bench_public.py [--quick] [--json]
 
@@ -86,6 +87,13 @@ def main(argv=None) -> dict:
     t_batch = row("equilibria", "aj.equilibria(params, 64 λ0⁺), per point",
                   lambda: float(aj.equilibria(lily, lams).contact_force[0]), max(n_slow // 3, 3))
     rows["equilibria"]["time_s"] = t_batch / lams.size
+    for key, (lo, hi, case) in {"equilibria_ii": (1.41, 1.67, "II"),
+                                "equilibria_i": (1.70, 2.30, "I")}.items():
+        sweep = np.linspace(lo, hi, 64)
+        t_sweep = row(key, f"aj.equilibria(params, 64 λ0⁺, all case {case}), per point",
+                      lambda s=sweep: float(aj.equilibria(lily, s).contact_force[0]),
+                      max(n_slow // 3, 3))
+        rows[key]["time_s"] = t_sweep / sweep.size
 
     t = {k: r["time_s"] for k, r in rows.items()}
     ratios = {

@@ -21,6 +21,25 @@ def test_equilibria_equal_single_equilibria(lily, lily_transitions, path):
     assert "Equilibria(n=23" in repr(eqs)
 
 
+@pytest.mark.parametrize("numerics", [aj.Numerics(), aj.Numerics(max_newton=2)])
+def test_case_by_case_host_path_matches_the_traced_switch(lily, numerics):
+    # Concrete λ0⁺ are sorted by case on the host, each case mapped alone, result codes
+    # computed on the host; traced λ0⁺ take the switch program. A starved Newton cannot even
+    # locate the closed family: every λ0⁺ then reports code 2, on both paths.
+    lams = np.linspace(0.9, 2.45, 12)
+    host = aj.equilibria(lily, lams, numerics=numerics, throw=False)
+    traced = jax.jit(lambda l: aj.equilibria(lily, l, numerics=numerics, throw=False))(lams)
+    np.testing.assert_array_equal(np.asarray(host.result), np.asarray(traced.result))
+    np.testing.assert_array_equal(np.asarray(host.case_code), np.asarray(traced.case_code))
+    assert set(host.cases) == {"I", "II", "III"}
+    if numerics.max_newton == 2:
+        assert (np.asarray(host.result) == 2).all()
+    else:
+        assert host.converged.all()
+        np.testing.assert_allclose(np.asarray(host.contact_force),
+                                   np.asarray(traced.contact_force), rtol=1e-12, atol=1e-14)
+
+
 def test_equilibria_is_differentiable(lily):
     def total_force(phi):
         return aj.equilibria(aj.AntherParams.lily(phi=phi), np.array([1.5, 1.6, 1.9])).contact_force.sum()

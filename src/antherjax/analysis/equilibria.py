@@ -2,9 +2,16 @@ r"""Many equilibria of one parameter set: a λ0⁺ sweep in one compiled call (F
 
 The closed family is located once ([`antherjax.analysis.family.closed_family`][]), then each
 λ0⁺ is one Newton shooting solve (cases I, II) or a closed form (case III) started from the
-family's samples, all inside one `jax.lax.map`. A sequential map rather than `jax.vmap`: on a
+family's samples, inside a `jax.lax.map`. A sequential map rather than `jax.vmap`: on a
 CPU a vmapped adaptive solve runs every lane to the slowest, and the case switch would become a
 select that runs every case's solve in every lane (`benchmarks/bench_sweep.py`).
+
+Concrete λ0⁺ values are sorted by case on the host first (`select_case(..., xp=numpy)`), and
+each case present runs its own map of that case's solve alone
+([`antherjax.analysis.equilibrium.case_of_vector`][]; at most three compiled calls), the result
+codes computed on the host: as for one concrete `equilibrium`, XLA's CPU runtime runs the
+`lax.switch` program markedly slower than the case's solve alone. Traced λ0⁺ or parameters take
+the single map of the switch program.
 """
 
 from __future__ import annotations
@@ -22,8 +29,10 @@ from ..model import rod
 from ..model.constants import CASE_NAMES
 from ..model.params import AntherParams, is_concrete
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
-from .branches import locate
-from .equilibrium import RESULTS, Equilibrium, Path, equilibrium_of_vector
+from .branches import locate, select_case
+from .equilibrium import (
+    RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, result_code,
+)
 from .family import closed_family
 
 
@@ -89,6 +98,53 @@ def _solve_many(p, lams, branches, formulation, path, numerics):
     return jax.lax.map(one, lams)
 
 
+@program("equilibria-case", static_argnums=(4, 5, 6))
+def _solve_many_case(p, lams, real, branches, formulation, numerics, case):
+    def solve(lam):
+        return case_of_vector(p.at[rod.LAMBDA_PLUS].set(lam), branches, formulation, numerics,
+                              case)
+
+    def one(args):
+        lam, is_real = args
+        # Padding entries skip the solve (a sequential map: the cond is a real branch).
+        return jax.lax.cond(is_real, solve, lambda lam: jax.tree_util.tree_map(
+            jnp.zeros_like, jax.eval_shape(solve, lam)), lam)
+
+    return jax.lax.map(one, (lams, real))
+
+
+def _padded(values):
+    """`values` padded with its last entry to a power-of-two length (shared compilations),
+    and which entries are real."""
+    n = values.shape[0]
+    pad = (1 << max(n - 1, 0).bit_length()) - n
+    return np.concatenate([values, np.full(pad, values[-1])]), np.arange(n + pad) < n
+
+
+def _solve_by_case(params, lams, branches, path, numerics):
+    """The fields of concrete equilibria at the NumPy array `lams`, one map per case present."""
+    p = AntherParams.to_vector(params, 0.0)
+    cases = np.asarray(select_case(branches, lams, path, xp=np))
+    fields, conv = {}, np.zeros(lams.shape)
+    for case in (1, 2, 3):
+        idx = np.flatnonzero(cases == case)
+        if idx.size == 0:
+            continue
+        out, ok = _solve_many_case(p, *_padded(lams[idx]), branches, params.formulation,
+                                   numerics, case)
+        for k, v in out.items():
+            v = np.asarray(v)
+            if k not in fields:
+                fields[k] = np.zeros((lams.size,) + v.shape[1:], v.dtype)
+            fields[k][idx] = v[: idx.size]
+        conv[idx] = np.asarray(ok)[: idx.size]
+    fields["result"] = np.asarray(result_code(
+        p, lams, np.asarray(branches.ok), np.asarray(branches.always_open), cases, conv,
+        fields["contact_force"], fields["contact_s"], fields["tip"][:, 2], xp=np,
+    ))
+    return jax.device_put(fields)
+
+
 def equilibria(
     params: AntherParams,
     lambdas: ArrayLike,
@@ -126,12 +182,15 @@ def equilibria(
             bad = arr[~(np.isfinite(arr) & (arr > 0))][0]
             raise ParameterError(f"every lambda_plus must be finite and > 0, got {bad}")
     n = lams.shape[0]
-    padded = 1 << max(n - 1, 0).bit_length()
-    lams_p = jnp.concatenate([lams, jnp.full((padded - n,), lams[-1])])
     branches = closed_family(params, numerics, force=True)
-    fields = _solve_many(params.to_vector(0.0), lams_p, branches, params.formulation, path,
-                         numerics)
-    fields = {k: v[:n] for k, v in fields.items()}
+    if is_concrete(lams) and branches is not None:
+        fields = _solve_by_case(params, np.asarray(lams), branches, path, numerics)
+    else:
+        padded = 1 << max(n - 1, 0).bit_length()
+        lams_p = jnp.concatenate([lams, jnp.full((padded - n,), lams[-1])])
+        fields = _solve_many(params.to_vector(0.0), lams_p, branches, params.formulation, path,
+                             numerics)
+        fields = {k: v[:n] for k, v in fields.items()}
     eqs = Equilibria(params=params, numerics=numerics, **fields)
     if throw and is_concrete(eqs.result):
         failed = np.flatnonzero(np.asarray(eqs.result) != 0)

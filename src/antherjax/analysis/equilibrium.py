@@ -148,24 +148,25 @@ def _case_iii(p, static):
     return zero, zero, jnp.array(jnp.nan), jnp.stack([*tip, zero]), jnp.ones(())
 
 
-def _case_ii(p, branches, static):
+def _case_ii(p, branches, static, chord=False):
     guess = stable_case_ii_guess(branches, p[rod.LAMBDA_PLUS])
-    u, end, _, conv = implicit_root(shooting.case_ii, static, guess, p)
+    u, end, _, conv = implicit_root(shooting.case_ii, static, guess, p, chord=chord)
     return u[0], u[1], jnp.ones(()), end, conv
 
 
-def _case_i(p, branches, static):
+def _case_i(p, branches, static, chord=False):
     guess = case_i_guess(branches, p[rod.LAMBDA_PLUS])
-    u, end, _, conv = implicit_root(shooting.case_i, static, guess, p)
+    u, end, _, conv = implicit_root(shooting.case_i, static, guess, p, chord=chord)
     return u[0], u[1], u[2], end, conv
 
 
-def result_code(p, branches_ok, always_open, case, conv, force, contact_s, tip_angle, xp=jnp):
+def result_code(p, lam_plus, branches_ok, always_open, case, conv, force, contact_s, tip_angle,
+                xp=jnp):
     """The `result` of an equilibrium (a code of `RESULTS`) from its solve; traceable, or on
-    the host with `xp=numpy`."""
+    the host with `xp=numpy` (elementwise over arrays of λ0⁺ and solves, too)."""
     admissible = shooting.inadmissibility(case, force, contact_s, tip_angle, xp=xp) == 0
     # λ = (N·t + αλ0⁻ + αβλ0⁺)/(α(1+β)) ≥ (−F + αλ0⁻ + αβλ0⁺)/(α(1+β)) since |N·t| ≤ F.
-    stretch_ok = force < p[rod.ALPHA] * (p[rod.LAMBDA_MINUS] + p[rod.BETA] * p[rod.LAMBDA_PLUS])
+    stretch_ok = force < p[rod.ALPHA] * (p[rod.LAMBDA_MINUS] + p[rod.BETA] * lam_plus)
     return xp.select(
         [~branches_ok & ~(always_open & (case == 3)), conv == 0, ~admissible, ~stretch_ok],
         [2, 1, 3, 4],
@@ -208,28 +209,32 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
         ],
     )
     fields = _fields(p, case, m0, force, sc, tip)
-    fields["result"] = result_code(p, branches.ok, branches.always_open, case, conv, force, sc,
-                                   tip[2])
+    fields["result"] = result_code(p, lam_plus, branches.ok, branches.always_open, case, conv,
+                                   force, sc, tip[2])
     return fields, branches.reason
 
 
 def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int):
     """Only the solve of `case` (1, 2, 3), which `select_case` chose on the host for these
-    concrete `branches`; the caller computes `result` on the host ([`result_code`][]).
+    concrete `branches`; the caller computes `result` on the host
+    ([`antherjax.analysis.equilibrium.result_code`][]).
 
     Why not `equilibrium_of_vector`: XLA's CPU runtime ran its program about 0.3 ms slower
     than the case II solve alone (the untaken case I branch of the `lax.switch`), and the
     scalar admissibility checks after the solve cost another 0.15-0.2 ms inside it (wild
-    type, λ0⁺ = 1.61; the solve alone 0.43 ms) — half of a warm call.
+    type, λ0⁺ = 1.61; the solve alone 0.43 ms) — half of a warm call. Never `vmap`ped (one
+    concrete call, or a sequential `lax.map` in [`antherjax.equilibria`][]), so Newton may
+    reuse its last Jacobian once close (`chord=True`): the usual third step, which only
+    confirms convergence, is then a plain integration.
 
     **Returns:** the fields of an [`antherjax.Equilibrium`][] but `result`, and Newton's
     convergence flag.
     """
     static = (formulation, numerics)
     if case == 1:
-        m0, force, sc, tip, conv = _case_i(p, branches, static)
+        m0, force, sc, tip, conv = _case_i(p, branches, static, chord=True)
     elif case == 2:
-        m0, force, sc, tip, conv = _case_ii(p, branches, static)
+        m0, force, sc, tip, conv = _case_ii(p, branches, static, chord=True)
     else:
         m0, force, sc, tip, conv = _case_iii(p, static)
     return _fields(p, jnp.asarray(case), m0, force, sc, tip), conv
@@ -250,7 +255,8 @@ def _solve_known_case(p, branches, formulation, path, numerics):
     case = int(select_case(branches, float(p[rod.LAMBDA_PLUS]), path, xp=np))
     fields, conv = _solve_case(p, branches, formulation, numerics, case)
     fields["result"] = np.asarray(result_code(
-        np.asarray(p), np.asarray(branches.ok), np.asarray(branches.always_open), case,
+        np.asarray(p), float(p[rod.LAMBDA_PLUS]), np.asarray(branches.ok),
+        np.asarray(branches.always_open), case,
         np.asarray(conv), np.asarray(fields["contact_force"]), np.asarray(fields["contact_s"]),
         np.asarray(fields["tip"])[2], xp=np,
     ))

@@ -27,8 +27,7 @@ import optimistix as optx
 from .newton import newton_solve
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
-def implicit_root(fn, static, u0, p):
+def implicit_root(fn, static, u0, p, *, chord: bool = False):
     """Solve `fn(u, p, static)[0] = 0` for `u` by Newton's method from `u0`.
 
     **Arguments:**
@@ -39,16 +38,23 @@ def implicit_root(fn, static, u0, p):
       must be its last element.
     - `u0`: initial guess (not differentiated).
     - `p`: parameters, differentiated through implicitly.
+    - `chord`: reuse the last Jacobian after a small Newton step
+      ([`antherjax.solvers.newton.ForwardNewton`][]); for solves that are not `vmap`ped.
 
     **Returns:** `(u, outputs, residual, converged)`; `converged` is a float 0/1 that is 1
     only if Newton reported success and every residual and output is finite.
     """
+    return _implicit_root(fn, static, chord, u0, p)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _implicit_root(fn, static, chord, u0, p):
     numerics = static[-1]
     u0 = jax.lax.stop_gradient(u0)
 
     sol = newton_solve(
         lambda u, args: fn(u, args, static), u0, p,
-        tol=numerics.newton_tol, max_steps=numerics.max_newton,
+        tol=numerics.newton_tol, max_steps=numerics.max_newton, chord=chord,
     )
     u, res, out = sol.value, sol.state.f, sol.aux
     finite = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(res)) & jnp.all(jnp.isfinite(out))
@@ -56,11 +62,11 @@ def implicit_root(fn, static, u0, p):
     return u, out, res, converged.astype(u.dtype)
 
 
-@implicit_root.defjvp
-def _implicit_root_jvp(fn, static, primals, tangents):
+@_implicit_root.defjvp
+def _implicit_root_jvp(fn, static, chord, primals, tangents):
     u0, p = primals
     _, dp = tangents
-    u, out, res, converged = implicit_root(fn, static, u0, p)
+    u, out, res, converged = _implicit_root(fn, static, chord, u0, p)
     (jr_u, jr_p), (jo_u, jo_p) = jax.jacfwd(
         lambda uu, pp: fn(uu, pp, static), argnums=(0, 1)
     )(u, p)

@@ -11,6 +11,15 @@ $$u_{k+1} = u_k - J(u_k)^{-1} R(u_k),$$
 
 stopped with optimistix's Cauchy criterion: $|\Delta u| < \mathrm{atol} + \mathrm{rtol}|u|$
 and $|R| < \mathrm{atol}$ (max norms).
+
+With `chord=True`, a step that follows a small one ($|\Delta u_{k-1}| \le$ `CHORD_SWITCH`
+$(1 + |u|)$) reuses the last Jacobian: $\Delta u_k = J(u_{k-1})^{-1} R(u_k)$, one plain
+integration instead of a forward-mode pass with a tangent per unknown (≈ 0.03 ms against
+0.13–0.16 ms on a case II wall). Near the root that Jacobian is off by
+$O(|\Delta u_{k-1}|)$, so the step, and the termination test on it, change by that relative
+amount; the stopping criterion itself is the same. Typically the last of three Newton steps,
+the one that only confirms convergence, becomes a chord step. It is a `lax.cond`, which
+`vmap` turns into computing both branches: use it only where the solve is not batched.
 """
 
 from __future__ import annotations
@@ -25,10 +34,17 @@ import optimistix as optx
 from jaxtyping import Array, PyTree
 
 
+#: A step reuses the last Jacobian (`chord=True`) once the previous step was below this,
+#: relative to 1 + |u|: the Jacobian is then within ~1e-4 of the root's, so the chord step
+#: loses at most ~4 digits of a Newton step's gain (from ~1e-10 left, nothing that matters).
+CHORD_SWITCH = 1e-4
+
+
 class _State(eqx.Module):
     y_eval: Array
     f: Array
     diff: Array
+    jac: Array
     result: optx.RESULTS
     step: Array
 
@@ -39,11 +55,13 @@ class ForwardNewton(optx.AbstractRootFinder):
     **Arguments:**
 
     - `rtol`, `atol`: termination tolerances (see module docstring).
+    - `chord`: reuse the last Jacobian after a small step (see module docstring).
     """
 
     rtol: float
     atol: float
     norm: Callable = optx.max_norm
+    chord: bool = False
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags) -> _State:
         del fn, args, options, aux_struct, tags
@@ -51,6 +69,7 @@ class ForwardNewton(optx.AbstractRootFinder):
             y_eval=y,
             f=jnp.full(f_struct.shape, jnp.inf, f_struct.dtype),
             diff=jnp.full_like(y, jnp.inf),
+            jac=jnp.zeros(f_struct.shape + y.shape, y.dtype),
             result=optx.RESULTS.successful,
             step=jnp.array(0),
         )
@@ -62,13 +81,26 @@ class ForwardNewton(optx.AbstractRootFinder):
             out, aux = fn(u, args)
             return out, (out, aux)
 
-        jac, (fx, aux) = jax.jacfwd(residual, has_aux=True)(y)
+        def newton():
+            jac, (fx, aux) = jax.jacfwd(residual, has_aux=True)(y)
+            return jac, fx, aux
+
+        def reuse():
+            fx, aux = fn(y, args)
+            return state.jac, fx, aux
+
+        if self.chord:
+            small = jnp.max(jnp.abs(state.diff) / (1.0 + jnp.abs(y))) <= CHORD_SWITCH
+            jac, fx, aux = jax.lax.cond(small, reuse, newton)
+        else:
+            jac, fx, aux = newton()
         diff = jnp.linalg.solve(jac, fx)
         finite = jnp.all(jnp.isfinite(diff))
         result = optx.RESULTS.where(
             finite, optx.RESULTS.successful, optx.RESULTS.singular
         )
-        new_state = _State(y_eval=y, f=fx, diff=diff, result=result, step=state.step + 1)
+        new_state = _State(y_eval=y, f=fx, diff=diff, jac=jac, result=result,
+                           step=state.step + 1)
         return y - diff, new_state, aux
 
     def terminate(self, fn, y, args, options, state: _State, tags):
@@ -85,13 +117,13 @@ class ForwardNewton(optx.AbstractRootFinder):
         return state.y_eval, aux, {}
 
 
-def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int):
+def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int, chord: bool = False):
     """`optimistix.root_find` with [`antherjax.solvers.newton.ForwardNewton`][]; never throws.
 
     `fn(u, args) -> (residual, aux)`. Returns the optimistix `Solution`; its `state.f` is the
-    residual at `value`, and `aux` the aux there.
+    residual at `value`, and `aux` the aux there. `chord`: see `ForwardNewton`.
     """
     return optx.root_find(
-        fn, ForwardNewton(rtol=tol, atol=tol), u0, args, has_aux=True, throw=False,
-        max_steps=max_steps,
+        fn, ForwardNewton(rtol=tol, atol=tol, chord=chord), u0, args, has_aux=True,
+        throw=False, max_steps=max_steps,
     )
