@@ -31,7 +31,7 @@ from ..model.params import AntherParams, is_concrete
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
 from .branches import locate, select_case
 from .equilibrium import (
-    RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, result_code,
+    RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, host_result,
 )
 from .family import closed_family
 
@@ -138,10 +138,7 @@ def _solve_by_case(params, lams, branches, path, numerics):
                 fields[k] = np.zeros((lams.size,) + v.shape[1:], v.dtype)
             fields[k][idx] = v[: idx.size]
         conv[idx] = np.asarray(ok)[: idx.size]
-    fields["result"] = np.asarray(result_code(
-        p, lams, np.asarray(branches.ok), np.asarray(branches.always_open), cases, conv,
-        fields["contact_force"], fields["contact_s"], fields["tip"][:, 2], xp=np,
-    ))
+    fields["result"] = host_result(p, lams, branches, cases, conv, fields)
     return jax.device_put(fields)
 
 

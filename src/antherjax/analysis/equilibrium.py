@@ -249,17 +249,23 @@ _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 
 _solve_case = Program("equilibrium-case", case_of_vector, static_argnums=(2, 3, 4))
 
 
+def host_result(p, lam_plus, branches, case, conv, fields):
+    """`result_code` on the host for the output `fields` of `case_of_vector` (one solve, or
+    arrays of them over the NumPy array `lam_plus`)."""
+    return np.asarray(result_code(
+        np.asarray(p), lam_plus, np.asarray(branches.ok), np.asarray(branches.always_open),
+        case, np.asarray(conv), np.asarray(fields["contact_force"]),
+        np.asarray(fields["contact_s"]), np.asarray(fields["tip"])[..., 2], xp=np,
+    ))
+
+
 def _solve_known_case(p, branches, formulation, path, numerics):
     """The fields of a concrete equilibrium whose `branches` are concrete: the case chosen on
     the host, its solve compiled alone, the result code computed on the host."""
-    case = int(select_case(branches, float(p[rod.LAMBDA_PLUS]), path, xp=np))
+    lam_plus = float(p[rod.LAMBDA_PLUS])
+    case = int(select_case(branches, lam_plus, path, xp=np))
     fields, conv = _solve_case(p, branches, formulation, numerics, case)
-    fields["result"] = np.asarray(result_code(
-        np.asarray(p), float(p[rod.LAMBDA_PLUS]), np.asarray(branches.ok),
-        np.asarray(branches.always_open), case,
-        np.asarray(conv), np.asarray(fields["contact_force"]), np.asarray(fields["contact_s"]),
-        np.asarray(fields["tip"])[2], xp=np,
-    ))
+    fields["result"] = host_result(p, lam_plus, branches, case, conv, fields)
     return fields, branches.reason
 
 
