@@ -17,8 +17,9 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from ..cache import program, to_device
+from ..cache import program
 from ..model import rod
 from ..solvers import shooting
 from ..solvers.implicit import implicit_root
@@ -105,4 +106,5 @@ def wall_at(p, u, spec: WallSpec):
     """The wall of the equilibrium of `spec.case` with known unknowns `u` at `p` (Newton
     re-converges from them at once): (x, y, `CaseState`, converged). One compilation per
     `WallSpec` serves every fit."""
-    return _wall_jit(to_device(p), to_device(u), spec)
+    # A Program takes NumPy arguments as they are (no device_put per call; `cache.Program`).
+    return _wall_jit(np.asarray(p, float), np.asarray(u, float), spec)

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ..cache import program, to_device
+from ..cache import program
 from .curve import CaseState
 from .misfit import FAILED_RESIDUAL, MisfitSpec, Problem, ResidualArgs, anchored, jacobian, residual
 
@@ -95,7 +95,7 @@ def _lm_core(z0, args, spec, settings):
 
 def run_lm(z0, args: ResidualArgs, spec: MisfitSpec, settings: LMSettings) -> LMRun:
     """Levenberg–Marquardt from z0, then the residual Jacobian at the solution."""
-    z, success, steps = _lm_core(to_device(z0), args, spec, settings)
+    z, success, steps = _lm_core(np.asarray(z0, float), args, spec, settings)
     jac, res = jacobian(z, args, spec)
     return LMRun(z=np.asarray(z), r=np.asarray(res.r), jac=np.asarray(jac), x=np.asarray(res.x),
                  y=np.asarray(res.y), state=CaseState(*(float(v) for v in res.state)),

@@ -22,7 +22,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..cache import to_device
 from .free import PLACEMENT
 from .misfit import MisfitSpec, ResidualArgs, jacobian
 from .results import Identifiability
@@ -47,7 +46,7 @@ def observed_information(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5,
     keep = 1.0 if mask is None else np.asarray(mask, dtype=float)
 
     def grad(zz):
-        jac, res = jacobian(to_device(zz), args, spec)
+        jac, res = jacobian(np.asarray(zz, float), args, spec)
         return np.asarray(jac).T @ (np.asarray(res.r) * keep)
 
     cols = np.stack([(grad(z + e) - grad(z - e)) / (2.0 * h[i])
