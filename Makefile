@@ -54,6 +54,7 @@ lock:
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_public.py
 	$(BIN)/python benchmarks/bench_equilibrium.py
+	$(BIN)/python benchmarks/bench_case_program.py
 	$(BIN)/python benchmarks/work_precision.py --quick --plot out/work_precision.png
 
 clean:

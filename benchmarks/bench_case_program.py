@@ -1,0 +1,104 @@
+"""Inside the warm same-parameter `equilibrium`: what the case program and the chord step save.
+
+Wild type, closed family cached, case II λ0⁺ values; best of repeated runs of each compiled
+program, the variants alternated in one process (the host drifts):
+
+- the case II Newton solve alone (what `case_of_vector` compiles), with plain Newton and with
+  the chord step (`ForwardNewton(chord=...)`), against the plain solve inside the traced
+  program's `lax.switch` (case I branch present but not taken) and the whole traced program
+  (`equilibrium_of_vector`, admissibility checks included);
+- how close a cubic guess (4-point Lagrange in λ0⁺ through the stable case II samples) comes
+  to the root, against the linear guess the solver uses.
+
+    .venv/bin/python benchmarks/bench_case_program.py [--rounds N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import timeit
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import antherjax as aj
+from antherjax.analysis import equilibrium as E
+from antherjax.analysis.branches import stable_case_ii_guess
+from antherjax.analysis.family import closed_family
+from antherjax.model import rod
+from antherjax.solvers import shooting
+from antherjax.solvers.implicit import implicit_root
+from antherjax.solvers.numerics import DEFAULT
+
+LAMS = np.linspace(1.41, 1.67, 12)
+
+
+def _best(fn, args_list, number=20, repeat=3):
+    def run():
+        for a in args_list:
+            jax.block_until_ready(fn(*a))
+    return min(timeit.repeat(run, number=number, repeat=repeat)) / (number * len(args_list))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=5, help="alternating rounds")
+    args = ap.parse_args(argv)
+    params = aj.AntherParams.lily()
+    aj.equilibrium(params, 1.6)
+    aj.equilibrium(params, 1.6)  # the second call caches the family
+    br = closed_family(params, DEFAULT)
+    static = (params.formulation, DEFAULT)
+    ps = [(jnp.asarray(params.to_vector(float(lam))), br) for lam in LAMS]
+
+    def switch(p, b):
+        case = E.select_case(b, p[rod.LAMBDA_PLUS], "dehydration")
+        return jax.lax.switch(case - 1, [lambda: E._case_i(p, b, static),
+                                         lambda: E._case_ii(p, b, static),
+                                         lambda: E._case_iii(p, static)])
+
+    variants = {
+        "case II solve alone, plain Newton": jax.jit(lambda p, b: E._case_ii(p, b, static)),
+        "the same, chord step": jax.jit(lambda p, b: E._case_ii(p, b, static, chord=True)),
+        "plain Newton inside the lax.switch": jax.jit(switch),
+        "traced program (switch + checks)": jax.jit(
+            lambda p, b: E.equilibrium_of_vector(p, b, "thin", "dehydration", DEFAULT, False)),
+    }
+    times = {k: [] for k in variants}
+    for _ in range(args.rounds):
+        for k, f in variants.items():
+            times[k].append(_best(f, ps))
+    print(f"device {jax.devices()[0]}; {len(LAMS)} case II λ0⁺, best per round, "
+          f"{args.rounds} alternating rounds (ms)")
+    for k, v in times.items():
+        print(f"  {k:36s} " + " ".join(f"{1e3 * t:.3f}" for t in v)
+              + f"   min {1e3 * min(v):.3f}")
+
+    # Guesses: the solver's linear interpolation against a cubic through the same samples.
+    solve = jax.jit(lambda g, p: implicit_root(shooting.case_ii, static, g, p)[0])
+    guess = jax.jit(stable_case_ii_guess)
+    last = int(br.fold_index) - (1 if bool(br.has_fold) else 0)
+    xs = np.append(np.asarray(br.case_ii[: last + 1, 2]), float(br.fold[2]))
+    ys = np.vstack([np.asarray(br.case_ii[: last + 1, :2]), np.asarray(br.fold[:2])])
+
+    def cubic(lam):
+        i = int(np.clip(np.searchsorted(xs, lam) - 2, 0, len(xs) - 4))
+        x, y = xs[i:i + 4], ys[i:i + 4]
+        w = [np.prod([(lam - x[k]) / (x[j] - x[k]) for k in range(4) if k != j])
+             for j in range(4)]
+        return np.tensordot(w, y, 1)
+
+    lin, cub = [], []
+    for lam in np.linspace(1.4125, 1.6625, 21):
+        p = jnp.asarray(params.to_vector(float(lam)))
+        g = np.asarray(guess(br, lam))
+        u = np.asarray(solve(jnp.asarray(g), p))
+        lin.append(np.abs(g - u).max())
+        cub.append(np.abs(cubic(lam) - u).max())
+    print(f"  guess error over 21 λ0⁺ in (1.41, 1.67): linear {min(lin):.1e}–{max(lin):.1e}, "
+          f"cubic {min(cub):.1e}–{max(cub):.1e}")
+
+
+if __name__ == "__main__":
+    main()
