@@ -1,11 +1,13 @@
 """The closed family located for one λ0⁺ only, and the per-parameter-set cache."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import antherjax as aj
 from antherjax.analysis import family
+from antherjax.model.params import is_concrete
 
 
 @pytest.mark.parametrize("path", ["dehydration", "rehydration"])
@@ -65,3 +67,15 @@ def test_gradient_through_the_cheap_path_matches_finite_differences():
     fd = (float(force(5.0 + h)) - float(force(5.0 - h))) / (2 * h)
     assert g == pytest.approx(fd, rel=1e-5)
     assert np.isfinite(g)
+
+
+def test_concrete_parameters_inside_a_jit_over_lambda_cache_a_concrete_family(lily):
+    # The family is located on the host even while someone's jit traces λ0⁺: caching the
+    # tracers of that trace broke every later concrete call.
+    family.clear_cache()
+    lams = jnp.array([1.5, 1.61, 1.9])
+    traced = jax.jit(lambda lam: aj.equilibria(lily, lam, throw=False).contact_force)(lams)
+    (branches,) = family._families.values()
+    assert is_concrete(branches.fold)
+    eqs = aj.equilibria(lily, lams)
+    np.testing.assert_allclose(np.asarray(eqs.contact_force), np.asarray(traced), rtol=1e-12)

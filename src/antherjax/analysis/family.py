@@ -78,7 +78,12 @@ def closed_family(params: AntherParams, numerics: Numerics, *, force: bool = Fal
     if not force and key not in _seen:
         _remember(_seen, key, True, 4 * CACHE_SIZE)
         return None
-    branches = _locate(np.asarray(params.to_vector(0.0)), (params.formulation, numerics))
+    # Concrete parameters inside someone's `jax.jit` (over λ0⁺, say): locate now, on the host,
+    # rather than stage the location into their program, whose tracers must never be cached.
+    with jax.ensure_compile_time_eval():
+        branches = _locate(np.asarray(params.to_vector(0.0)), (params.formulation, numerics))
+    if not is_concrete(branches.fold):
+        return branches
     _remember(_families, key, branches)
     _seen.pop(key, None)
     return branches
