@@ -56,3 +56,20 @@ def test_bad_lambdas_get_one_line_errors(lily, bad):
         aj.equilibria(lily, np.array(bad))
     assert "\n" not in str(err.value)
 
+
+
+def test_a_dense_sweep_up_to_the_fold_stays_on_the_stable_branch(lily, lily_transitions):
+    # 0.01 apart, each solve starts from the quadratic through the three before it
+    # (`swept_guess`); beside the fold it keeps the family's guess, built for the stable side.
+    # Both paths stop Newton within its tolerance of the root: so they agree to twice that.
+    fold = float(lily_transitions.fold)
+    lams = np.linspace(fold - 0.15, fold - 1e-4, 16)
+    host = aj.equilibria(lily, lams, path="rehydration")
+    traced = jax.jit(lambda l: aj.equilibria(lily, l, path="rehydration"))(lams)
+    assert set(host.cases) == {"II"}
+    tol = 2 * aj.Numerics().newton_tol
+    for field in ("moment_base", "contact_force"):
+        a, b = np.asarray(getattr(host, field)), np.asarray(getattr(traced, field))
+        np.testing.assert_array_less(np.abs(a - b), tol * (1 + np.abs(b)))
+    one = aj.equilibrium(lily, lams[-1], path="rehydration", transitions=lily_transitions)
+    assert float(host.contact_force[-1]) == pytest.approx(float(one.contact_force), rel=1e-9)

@@ -7,11 +7,15 @@ CPU a vmapped adaptive solve runs every lane to the slowest, and the case switch
 select that runs every case's solve in every lane (`benchmarks/bench_sweep.py`).
 
 Concrete λ0⁺ values are sorted by case on the host first (`select_case(..., xp=numpy)`), and
-each case present runs its own map of that case's solve alone
+each case present runs its own scan of that case's solve alone
 ([`antherjax.analysis.equilibrium.case_of_vector`][]; at most three compiled calls), the result
 codes computed on the host: as for one concrete `equilibrium`, XLA's CPU runtime runs the
-`lax.switch` program markedly slower than the case's solve alone. Traced λ0⁺ or parameters take
-the single map of the switch program.
+`lax.switch` program markedly slower than the case's solve alone. Within a case the distinct
+λ0⁺ are solved in increasing order, each Newton solve started from the quadratic through the
+three solutions before it ([`antherjax.analysis.branches.swept_guess`][]) where they are close
+enough: in a dense sweep that guess is within ~1e-4 of the root, so Newton needs one
+forward-mode Jacobian instead of two. Traced λ0⁺ or parameters take the single map of the
+switch program.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from ..model import rod
 from ..model.constants import CASE_NAMES
 from ..model.params import AntherParams, is_concrete
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
-from .branches import locate, select_case
+from .branches import locate, select_case, swept_guess
 from .equilibrium import (
     RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, host_result,
 )
@@ -100,17 +104,35 @@ def _solve_many(p, lams, branches, formulation, path, numerics):
 
 @program("equilibria-case", static_argnums=(4, 5, 6))
 def _solve_many_case(p, lams, real, branches, formulation, numerics, case):
-    def solve(lam):
-        return case_of_vector(p.at[rod.LAMBDA_PLUS].set(lam), branches, formulation, numerics,
-                              case)
+    if case == 3:  # closed forms: nothing to carry from one λ0⁺ to the next
+        def arc(lam):
+            return case_of_vector(p.at[rod.LAMBDA_PLUS].set(lam), branches, formulation,
+                                  numerics, case)
+        return jax.lax.map(arc, lams)
 
-    def one(args):
+    def solve(carry, lam):
+        hist_lam, hist_u, count = carry
+        guess = swept_guess(branches, case, lam, hist_lam, hist_u, count)
+        fields, conv = case_of_vector(p.at[rod.LAMBDA_PLUS].set(lam), branches, formulation,
+                                      numerics, case, guess)
+        u = jnp.stack([fields["moment_base"], fields["contact_force"],
+                       fields["contact_s"]])[: hist_u.shape[1]]
+        carry = jax.lax.cond(
+            conv > 0,
+            lambda: (jnp.roll(hist_lam, -1).at[-1].set(lam),
+                     jnp.roll(hist_u, -1, axis=0).at[-1].set(u), count + 1),
+            lambda: (hist_lam, hist_u, jnp.zeros_like(count)))
+        return carry, (fields, conv)
+
+    def step(carry, args):
         lam, is_real = args
-        # Padding entries skip the solve (a sequential map: the cond is a real branch).
-        return jax.lax.cond(is_real, solve, lambda lam: jax.tree_util.tree_map(
-            jnp.zeros_like, jax.eval_shape(solve, lam)), lam)
+        # Padding entries skip the solve (a sequential scan: the cond is a real branch).
+        return jax.lax.cond(is_real, solve, lambda carry, lam: (carry, jax.tree_util.tree_map(
+            jnp.zeros_like, jax.eval_shape(solve, carry, lam)[1])), carry, lam)
 
-    return jax.lax.map(one, (lams, real))
+    n_u = 3 if case == 1 else 2
+    start = (jnp.zeros(3), jnp.zeros((3, n_u)), jnp.zeros((), jnp.int32))
+    return jax.lax.scan(step, start, (lams, real))[1]
 
 
 def _padded(values):
@@ -130,14 +152,17 @@ def _solve_by_case(params, lams, branches, path, numerics):
         idx = np.flatnonzero(cases == case)
         if idx.size == 0:
             continue
-        out, ok = _solve_many_case(p, *_padded(lams[idx]), branches, params.formulation,
+        # Each distinct λ0⁺ once, in increasing order, so that each solve starts from the
+        # quadratic through the three before it (`swept_guess`).
+        distinct, where = np.unique(lams[idx], return_inverse=True)
+        out, ok = _solve_many_case(p, *_padded(distinct), branches, params.formulation,
                                    numerics, case)
         for k, v in out.items():
             v = np.asarray(v)
             if k not in fields:
                 fields[k] = np.zeros((lams.size,) + v.shape[1:], v.dtype)
-            fields[k][idx] = v[: idx.size]
-        conv[idx] = np.asarray(ok)[: idx.size]
+            fields[k][idx] = v[where]
+        conv[idx] = np.asarray(ok)[where]
     fields["result"] = host_result(p, lams, branches, cases, conv, fields)
     return jax.device_put(fields)
 

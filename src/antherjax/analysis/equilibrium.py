@@ -148,14 +148,16 @@ def _case_iii(p, static):
     return zero, zero, jnp.array(jnp.nan), jnp.stack([*tip, zero]), jnp.ones(())
 
 
-def _case_ii(p, branches, static, chord=False):
-    guess = stable_case_ii_guess(branches, p[rod.LAMBDA_PLUS])
+def _case_ii(p, branches, static, chord=False, guess=None):
+    if guess is None:
+        guess = stable_case_ii_guess(branches, p[rod.LAMBDA_PLUS])
     u, end, _, conv = implicit_root(shooting.case_ii, static, guess, p, chord=chord)
     return u[0], u[1], jnp.ones(()), end, conv
 
 
-def _case_i(p, branches, static, chord=False):
-    guess = case_i_guess(branches, p[rod.LAMBDA_PLUS])
+def _case_i(p, branches, static, chord=False, guess=None):
+    if guess is None:
+        guess = case_i_guess(branches, p[rod.LAMBDA_PLUS])
     u, end, _, conv = implicit_root(shooting.case_i, static, guess, p, chord=chord)
     return u[0], u[1], u[2], end, conv
 
@@ -214,7 +216,7 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
     return fields, branches.reason
 
 
-def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int):
+def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int, guess=None):
     """Only the solve of `case` (1, 2, 3), which `select_case` chose on the host for these
     concrete `branches`; the caller computes `result` on the host
     ([`antherjax.analysis.equilibrium.result_code`][]).
@@ -225,16 +227,18 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int)
     type, λ0⁺ = 1.61; the solve alone 0.43 ms) — half of a warm call. Never `vmap`ped (one
     concrete call, or a sequential `lax.map` in [`antherjax.equilibria`][]), so Newton may
     reuse its last Jacobian once close (`chord=True`): the usual third step, which only
-    confirms convergence, is then a plain integration.
+    confirms convergence, is then a plain integration. `guess`: Newton's start (cases I, II;
+    default the family's interpolation), e.g. a sweep's extrapolation
+    ([`antherjax.analysis.branches.swept_guess`][]).
 
     **Returns:** the fields of an [`antherjax.Equilibrium`][] but `result`, and Newton's
     convergence flag.
     """
     static = (formulation, numerics)
     if case == 1:
-        m0, force, sc, tip, conv = _case_i(p, branches, static, chord=True)
+        m0, force, sc, tip, conv = _case_i(p, branches, static, chord=True, guess=guess)
     elif case == 2:
-        m0, force, sc, tip, conv = _case_ii(p, branches, static, chord=True)
+        m0, force, sc, tip, conv = _case_ii(p, branches, static, chord=True, guess=guess)
     else:
         m0, force, sc, tip, conv = _case_iii(p, static)
     return _fields(p, jnp.asarray(case), m0, force, sc, tip), conv
