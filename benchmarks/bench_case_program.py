@@ -24,7 +24,7 @@ import numpy as np
 
 import antherjax as aj
 from antherjax.analysis import equilibrium as E
-from antherjax.analysis.branches import stable_case_ii_guess
+from antherjax.analysis.guesses import stable_case_ii_guess
 from antherjax.analysis.family import closed_family
 from antherjax.model import rod
 from antherjax.solvers import shooting

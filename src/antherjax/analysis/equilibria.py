@@ -12,7 +12,7 @@ each case present runs its own scan of that case's solve alone
 codes computed on the host: as for one concrete `equilibrium`, XLA's CPU runtime runs the
 `lax.switch` program markedly slower than the case's solve alone. Within a case the distinct
 λ0⁺ are solved in increasing order, each Newton solve started from the quadratic through the
-three solutions before it ([`antherjax.analysis.branches.swept_guess`][]) where they are close
+three solutions before it ([`antherjax.analysis.guesses.swept_guess`][]) where they are close
 enough: in a dense sweep that guess is within ~1e-4 of the root, so Newton needs one
 forward-mode Jacobian instead of two. Traced λ0⁺ or parameters take the single map of the
 switch program.
@@ -33,11 +33,12 @@ from ..model import rod
 from ..model.constants import CASE_NAMES
 from ..model.params import AntherParams, is_concrete
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
-from .branches import locate, select_case, swept_guess
+from .branches import locate, select_case
 from .equilibrium import (
     RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, host_result,
 )
 from .family import closed_family
+from .guesses import swept_guess
 
 
 class Equilibria(eqx.Module):

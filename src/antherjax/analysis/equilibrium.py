@@ -31,9 +31,8 @@ from ..model import rod
 
 from ..solvers import shooting
 from .family import closed_family
-from .branches import (
-    REASONS, ClosedBranches, case_i_guess, locate_near, select_case, stable_case_ii_guess,
-)
+from .branches import REASONS, ClosedBranches, locate_near, select_case
+from .guesses import case_i_guess, stable_case_ii_guess
 from ..errors import ConvergenceError, ParameterError
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
@@ -229,7 +228,7 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
     reuse its last Jacobian once close (`chord=True`): the usual third step, which only
     confirms convergence, is then a plain integration. `guess`: Newton's start (cases I, II;
     default the family's interpolation), e.g. a sweep's extrapolation
-    ([`antherjax.analysis.branches.swept_guess`][]).
+    ([`antherjax.analysis.guesses.swept_guess`][]).
 
     **Returns:** the fields of an [`antherjax.Equilibrium`][] but `result`, and Newton's
     convergence flag.

@@ -1,0 +1,104 @@
+r"""Newton's starting guesses for the closed cases, from the closed family's samples.
+
+[`antherjax.analysis.branches.locate`][] samples the case II and case I branches once per
+parameter set; a solve at any λ0⁺ then starts from those samples, interpolated
+(`stable_case_ii_guess`, `case_i_guess`), or, inside a sweep, from the sweep's own last
+solutions (`swept_guess`).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .branches import ClosedBranches
+
+
+def stable_case_ii_guess(branches: ClosedBranches, lam_plus):
+    r"""(m0, F) on the stable case II segment (opening → fold) by interpolation in λ0⁺.
+
+    The sample with the largest λ0⁺ (`fold_index`) may lie past the fold, on the unstable
+    segment, so with a fold only the samples before it and the fold itself are used; between
+    the last of those and the fold the two segments meet in a parabola,
+    $u - u_f \propto \sqrt{\lambda_f - \lambda_0^+}$, and the guess is interpolated in
+    $\sqrt{\lambda_f - \lambda_0^+}$, so that just below the fold it lies on the stable side
+    (a guess interpolated linearly towards an unstable sample converged to the unstable
+    solution there)."""
+    n = branches.case_ii.shape[0]
+    idx = jnp.arange(n)
+    last = _last_stable_sample(branches)
+    before = idx <= last
+    xp = jnp.where(before, branches.case_ii[:, 2], branches.fold[2] + 1e-12 * idx)
+    fp = jnp.where(before[:, None], branches.case_ii, branches.fold[None, :])
+    linear = jnp.stack([jnp.interp(lam_plus, xp, fp[:, 0]), jnp.interp(lam_plus, xp, fp[:, 1])])
+    lam_f, u_f = branches.fold[2], branches.fold[:2]
+    lam_a, u_a = branches.case_ii[last, 2], branches.case_ii[last, :2]
+    t = jnp.sqrt(jnp.maximum(lam_f - lam_plus, 0.0) / jnp.maximum(lam_f - lam_a, 1e-300))
+    near = u_f + jnp.clip(t, 0.0, 1.0) * (u_a - u_f)
+    return jnp.where(branches.has_fold & (lam_plus > lam_a), near, linear)
+
+
+def _last_stable_sample(branches: ClosedBranches):
+    """Index of the last case II sample on the stable segment, before the fold."""
+    # Sample 0 is the opening, on the stable segment even when it is the largest sample
+    # (a fold before sample 1): never index -1.
+    return jnp.maximum(jnp.where(branches.has_fold, branches.fold_index - 1,
+                                 branches.fold_index), 0)
+
+
+def case_i_guess(branches: ClosedBranches, lam_plus):
+    """(m0, F, s_c) on the case I branch by interpolation in λ0⁺."""
+    xp = branches.case_i[:, 2]
+    return jnp.stack([
+        jnp.interp(lam_plus, xp, branches.case_i[:, 0]),
+        jnp.interp(lam_plus, xp, branches.case_i[:, 1]),
+        jnp.interp(lam_plus, xp, branches.contact),
+    ])
+
+
+#: Largest relative gap between a sweep's extrapolated guess and the family's interpolated one
+#: (whose error is 1e-3-1e-2) for which the extrapolation is trusted.
+EXTRAPOLATION_GAP = 0.05
+
+
+def swept_guess(branches: ClosedBranches, case: int, lam_plus, lams, us, count):
+    r"""The Newton guess at λ0⁺ in a sweep of one case, from the sweep's last solutions.
+
+    With three previous solutions $(\lambda_j, u_j)$ (`lams`, `us`, oldest first; `count`
+    how many are valid), the guess is the quadratic through them, extrapolated:
+
+    $$u(\lambda_0^+) \approx \sum_j u_j \prod_{k \ne j}
+      \frac{\lambda_0^+ - \lambda_k}{\lambda_j - \lambda_k}.$$
+
+    On the wild type, for 64 λ0⁺ over cases II and I (steps of 0.01), it lies within
+    3e-5-1.5e-4 of the root (relative to $1 + |u|$), against 1e-3-1e-2 for the family's
+    interpolation (`stable_case_ii_guess`, `case_i_guess`): close enough that Newton's second
+    step is a chord step ([`antherjax.solvers.newton.ForwardNewton`][]). The family's guess
+    is kept where the three solutions span more than twice the family's sample spacing, where
+    the two guesses differ by more than `EXTRAPOLATION_GAP` (a sign the quadratic is not to be
+    trusted), and, in case II, next to the fold, where the stable and unstable solutions meet
+    as $\sqrt{\lambda_f - \lambda_0^+}$ and only the family's guess is built to stay on the
+    stable side.
+    """
+    if case == 1:
+        family = case_i_guess(branches, lam_plus)
+        samples = branches.case_i[:, 2]
+        near_fold = jnp.zeros((), bool)
+    else:
+        family = stable_case_ii_guess(branches, lam_plus)
+        samples = branches.case_ii[:, 2]
+        lam_a = branches.case_ii[_last_stable_sample(branches), 2]
+        near_fold = branches.has_fold & (lam_plus > lam_a)
+    spacing = (jnp.max(samples) - jnp.min(samples)) / (samples.shape[0] - 1)
+    weights = []
+    for j in range(3):
+        w = jnp.ones(())
+        for k in range(3):
+            if k != j:
+                w = w * (lam_plus - lams[k]) / jnp.where(lams[j] == lams[k], jnp.inf,
+                                                         lams[j] - lams[k])
+        weights.append(w)
+    quad = jnp.stack(weights) @ us
+    gap = jnp.max(jnp.abs(quad - family) / (1.0 + jnp.abs(family)))
+    use = ((count >= 3) & (jnp.abs(lam_plus - lams[0]) <= 2.0 * spacing) & ~near_fold
+           & jnp.all(jnp.isfinite(quad)) & (gap <= EXTRAPOLATION_GAP))
+    return jnp.where(use, quad, family)
