@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 import antherjax as aj
+from report import spread_uncertainty, write_markdown
 
 CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
           "uneven": 1.0, "designs": [("uneven, whole wall", (0.0, 1.0)),
@@ -102,10 +103,8 @@ def write(cfg, loss, rep, rows, path):
                      f"{r['spread_mad']:.4f} | {r['se_median']:.4f} | {r['ratio']:.2f} | "
                      f"{r['coverage']:.0%} |")
     lines += ["", f"The spread of {cfg['replicates']} replicates is uncertain by about "
-              f"±{1 / np.sqrt(2 * cfg['replicates']):.0%}."]
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    with open(path, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+              f"{spread_uncertainty(cfg['replicates'])}."]
+    write_markdown(path, lines)
 
 
 def main():

@@ -24,6 +24,7 @@ from antherjax.fit.misfit import padded_size, prepare
 from antherjax.fit.single import case_specs, fit_case, make_setup
 from antherjax.fit.uncertainty import error_bars, observed_information
 from antherjax.solvers.numerics import DEFAULT
+from report import spread_uncertainty, write_markdown
 
 CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
           "designs": [("crowded near the base", 1.0, "arclength"), ("even", 0.0, "uniform")],
@@ -95,11 +96,9 @@ def write(cfg, rows, seconds, path):
                      f"{r['obs_median']:.2e} ({r['obs_max']:.2e}) | "
                      f"{r['gn_median']:.2e} ({r['gn_max']:.2e}) | {r['ratio_max']:.1f} |")
     lines += ["", "A calibrated error bar has its median near the spread (which itself has a "
-              f"relative uncertainty of ±{1 / np.sqrt(2 * cfg['replicates']):.0%}).", "",
+              f"relative uncertainty of {spread_uncertainty(cfg['replicates'])}).", "",
               f"Run time: {seconds:.0f} s (including JAX compilation)."]
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    with open(path, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+    write_markdown(path, lines)
 
 
 def main():

@@ -15,3 +15,11 @@ class ConvergenceError(AntherError, RuntimeError):
 
 class InputError(AntherError, ValueError):
     """A missing, malformed or degenerate input file (e.g. a traced outline)."""
+
+
+def one_line(err: BaseException) -> str:
+    """The line a user sees for `err`: an `AntherError`'s message, any other error's type and
+    the first line of its message (the CLI, and the `error` column of a batch)."""
+    text = str(err).strip()
+    text = text.splitlines()[0] if text else ""
+    return text if isinstance(err, AntherError) else f"{type(err).__name__}: {text}"

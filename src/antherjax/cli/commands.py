@@ -424,18 +424,17 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     args._argv = argv  # `sweep --processes` starts copies of this command
-    from ..errors import AntherError
+    from ..errors import AntherError, one_line
 
     try:
         return args.func(args)
     except AntherError as err:
-        print(f"antherjax: error: {err}", file=sys.stderr)
+        print(f"antherjax: error: {one_line(err)}", file=sys.stderr)
         return 2
     except Exception as err:  # one line for users; ANTHERJAX_DEBUG=1 shows the traceback
         if os.environ.get("ANTHERJAX_DEBUG"):
             raise
-        message = str(err).strip().splitlines()[0] if str(err).strip() else ""
-        print(f"antherjax: error: {type(err).__name__}: {message}", file=sys.stderr)
+        print(f"antherjax: error: {one_line(err)}", file=sys.stderr)
         return 1
 
 

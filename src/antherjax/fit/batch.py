@@ -23,7 +23,7 @@ import sys
 import time
 from typing import Callable, Sequence
 
-from ..errors import AntherError
+from ..errors import AntherError, one_line
 from .free import FreeMap
 from .outline import check_length, read_outline
 from .results import FitResult
@@ -39,12 +39,6 @@ def columns(free) -> list:
     """The CSV columns of a batch fitting the parameters `free` (names or comma list)."""
     names = FreeMap.of(free, length=True).names
     return [*HEAD, *(c for n in names for c in (n, f"{n}_stderr")), *TAIL]
-
-
-def error_message(err: BaseException) -> str:
-    """One line naming what went wrong (an `AntherError`'s message, else its type too)."""
-    text = str(err).strip().splitlines()[0] if str(err).strip() else ""
-    return text if isinstance(err, AntherError) else f"{type(err).__name__}: {text}"
 
 
 def result_row(path: str, res: FitResult, seconds: float) -> dict:
@@ -63,7 +57,7 @@ def result_row(path: str, res: FitResult, seconds: float) -> dict:
 def error_row(path: str, err: BaseException, seconds: float = 0.0) -> dict:
     """The batch row of a file that could not be read or fitted."""
     return {"file": path, "case": "", "converged": False, "adequate": False,
-            "error": error_message(err), "time_s": round(seconds, 3)}
+            "error": one_line(err), "time_s": round(seconds, 3)}
 
 
 def fit_files(
