@@ -28,12 +28,8 @@ demo: $(STAMP)
 	$(BIN)/antherjax animate --out out/dehydration_rehydration.gif
 	$(BIN)/antherjax anther --out out/anther.png
 
-# One pytest worker per core (pytest-xdist; TEST_WORKERS=0 runs in this process), handing out
-# tests as workers free up: the slowest tests are independent compilations of 1-2 minutes.
-TEST_WORKERS ?= auto
-
 test: $(STAMP)
-	$(BIN)/python -m pytest -q --durations=15 -n $(TEST_WORKERS) --dist worksteal tests
+	$(BIN)/python -m pytest -q --durations=15 tests
 
 # The documentation site in site/: README, docs/*.md, the notebooks (executed now) and the API
 # reference; strict, so a broken cross-reference fails.
