@@ -210,3 +210,17 @@ def test_a_second_process_takes_the_gradient_from_the_cache(tmp_path):
     second = _fields(_run(code, tmp_path))
     assert first[:2] == (0, 1) and second[:2] == (1, 0)
     assert first[2] == second[2] == [2.5]
+
+
+def test_the_newest_versions_of_a_program_are_kept_side_by_side(tmp_path):
+    # Two environments sharing a cache keep their own entries; older versions go.
+    from antherjax.cache import KEEP_VERSIONS, prune_versions
+
+    stems = [f"equilibrium-abc-v{i}.jaxexp" for i in range(KEEP_VERSIONS + 2)]
+    for i, name in enumerate(stems):
+        (tmp_path / name).write_bytes(b"x")
+        os.utime(tmp_path / name, (1000 + i, 1000 + i))
+    (tmp_path / "equilibrium-abd-v0.jaxexp").write_bytes(b"x")  # another program: untouched
+    prune_versions(str(tmp_path), "equilibrium-abc")
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted(stems[-KEEP_VERSIONS:] + ["equilibrium-abd-v0.jaxexp"])

@@ -7,8 +7,9 @@ not tracing, and tracing the diffrax/optimistix programs is most of a first call
 solver's entry points are [`antherjax.cache.Program`][]s, which also keep their traced and
 lowered form (`jax.export`, in `$ANTHERJAX_CACHE/exported`): a later process deserialises it
 instead of tracing. The exports are keyed on antherjax's source, the JAX version and the
-static settings, so an upgrade or an edit never loads a stale program; a damaged entry is
-rebuilt with a one-line notice.
+static settings, so an upgrade or an edit never loads a stale program (the newest
+`KEEP_VERSIONS` versions of each program are kept, so that environments sharing one cache do
+not evict each other); a damaged entry is rebuilt with a one-line notice.
 
 This changes a process-wide JAX setting, like `jax_enable_x64`. Opt out of both with
 `ANTHERJAX_CACHE=off` in the environment before importing antherjax. A cache directory that
@@ -336,13 +337,32 @@ class Program:
                 fh.write(payload)
                 fh.write(program)
             os.replace(tmp, path)  # atomic: a reader sees no file or the whole of one
-            for old in os.listdir(folder):  # the same program of older source or JAX versions
-                if (old.startswith(stem + "-") and old.endswith(".jaxexp")
-                        and os.path.join(folder, old) != path):
-                    with contextlib.suppress(OSError):
-                        os.remove(os.path.join(folder, old))
+            prune_versions(folder, stem)
         except OSError:
             pass  # a read-only cache: the program still runs, it is just not kept
+
+
+#: Versions (antherjax source, JAX) of one exported program kept side by side.
+KEEP_VERSIONS = 3
+
+
+def prune_versions(folder: str, stem: str, keep: int = KEEP_VERSIONS) -> None:
+    """Remove all but the `keep` newest versions of the exported program `stem` in `folder`.
+
+    Why not only the newest: two environments sharing one cache (two checkouts, or a venv per
+    project) would then delete each other's entry on every switch, and each switch re-traced
+    and re-exported every program (≈ 40 s for the README's quick start). Why not all: every
+    edit or upgrade leaves a new version, and the cache would grow without bound."""
+    try:
+        names = [n for n in os.listdir(folder)
+                 if n.startswith(stem + "-") and n.endswith(".jaxexp")]
+        dated = sorted(((os.path.getmtime(os.path.join(folder, n)), n) for n in names),
+                       reverse=True)
+    except OSError:
+        return
+    for _, name in dated[keep:]:
+        with contextlib.suppress(OSError):
+            os.remove(os.path.join(folder, name))
 
 
 def to_device(x):
