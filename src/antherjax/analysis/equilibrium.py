@@ -224,7 +224,7 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
     than the case II solve alone (the untaken case I branch of the `lax.switch`), and the
     scalar admissibility checks after the solve cost another 0.15-0.2 ms inside it (wild
     type, λ0⁺ = 1.61; the solve alone 0.43 ms) — half of a warm call. Never `vmap`ped (one
-    concrete call, or a sequential `lax.map` in [`antherjax.equilibria`][]), so Newton may
+    concrete call, or a sequential `lax.scan` in [`antherjax.equilibria`][]), so Newton may
     reuse its last Jacobian once close (`chord=True`): the usual third step, which only
     confirms convergence, is then a plain integration. `guess`: Newton's start (cases I, II;
     default the family's interpolation), e.g. a sweep's extrapolation
