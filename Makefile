@@ -28,8 +28,14 @@ demo: $(STAMP)
 	$(BIN)/antherjax animate --out out/dehydration_rehydration.gif
 	$(BIN)/antherjax anther --out out/anther.png
 
+# One pytest worker per core, at most 4 (pytest-xdist; TEST_WORKERS=0 runs in this process),
+# handing out tests as workers free up: the slowest tests are independent compilations of
+# 1-2 minutes. Clean clone, empty cache, this 2-core host, the same day: 25:26 with two
+# workers, 36:47 in one process (27:22-35:51 for one process on other days).
+TEST_WORKERS ?= auto
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q --durations=15 tests
+	$(BIN)/python -m pytest -q --durations=15 -n $(TEST_WORKERS) --maxprocesses 4 --dist worksteal tests
 
 # The documentation site in site/: README, docs/*.md, the notebooks (executed now) and the API
 # reference; strict, so a broken cross-reference fails.
