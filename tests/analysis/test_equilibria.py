@@ -57,7 +57,6 @@ def test_bad_lambdas_get_one_line_errors(lily, bad):
     assert "\n" not in str(err.value)
 
 
-
 def test_a_dense_sweep_up_to_the_fold_stays_on_the_stable_branch(lily, lily_transitions):
     # 0.01 apart, each solve starts from the quadratic through the three before it
     # (`swept_guess`); beside the fold it keeps the family's guess, built for the stable side.
