@@ -118,11 +118,11 @@ def _solve_many_case(p, lams, real, branches, formulation, numerics, case):
                                       numerics, case, guess)
         u = jnp.stack([fields["moment_base"], fields["contact_force"],
                        fields["contact_s"]])[: hist_u.shape[1]]
-        carry = jax.lax.cond(
-            conv > 0,
-            lambda: (jnp.roll(hist_lam, -1).at[-1].set(lam),
-                     jnp.roll(hist_u, -1, axis=0).at[-1].set(u), count + 1),
-            lambda: (hist_lam, hist_u, jnp.zeros_like(count)))
+        # A failed solve restarts the history: the next three start from the family's guess.
+        ok = conv > 0
+        carry = (jnp.where(ok, jnp.roll(hist_lam, -1).at[-1].set(lam), hist_lam),
+                 jnp.where(ok, jnp.roll(hist_u, -1, axis=0).at[-1].set(u), hist_u),
+                 jnp.where(ok, count + 1, jnp.zeros_like(count)))
         return carry, (fields, conv)
 
     def step(carry, args):

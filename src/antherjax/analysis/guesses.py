@@ -34,7 +34,13 @@ def stable_case_ii_guess(branches: ClosedBranches, lam_plus):
     lam_a, u_a = branches.case_ii[last, 2], branches.case_ii[last, :2]
     t = jnp.sqrt(jnp.maximum(lam_f - lam_plus, 0.0) / jnp.maximum(lam_f - lam_a, 1e-300))
     near = u_f + jnp.clip(t, 0.0, 1.0) * (u_a - u_f)
-    return jnp.where(branches.has_fold & (lam_plus > lam_a), near, linear)
+    return jnp.where(beside_fold(branches, lam_plus), near, linear)
+
+
+def beside_fold(branches: ClosedBranches, lam_plus):
+    """Whether λ0⁺ lies between the last stable case II sample and the fold, where the
+    stable and unstable solutions meet as a √ and only the √ guess stays on the stable side."""
+    return branches.has_fold & (lam_plus > branches.case_ii[_last_stable_sample(branches), 2])
 
 
 def _last_stable_sample(branches: ClosedBranches):
@@ -86,8 +92,7 @@ def swept_guess(branches: ClosedBranches, case: int, lam_plus, lams, us, count):
     else:
         family = stable_case_ii_guess(branches, lam_plus)
         samples = branches.case_ii[:, 2]
-        lam_a = branches.case_ii[_last_stable_sample(branches), 2]
-        near_fold = branches.has_fold & (lam_plus > lam_a)
+        near_fold = beside_fold(branches, lam_plus)
     spacing = (jnp.max(samples) - jnp.min(samples)) / (samples.shape[0] - 1)
     weights = []
     for j in range(3):
