@@ -3,10 +3,13 @@
 Configuration (CONFIG below): lily parameters, λ0⁺ = 1.6 (case II, forced), L0* = 2000 µm,
 50 points, 3 µm noise, random rotations; two designs — points crowded near the base
 (`uneven=1`, arc-length weights) and evenly spaced (uniform weights). For each replicate the
-fit is run as `fit_outline` runs it (shape library start, `StatisticalLM`), and the standard
-error of λ0⁺ is computed both ways from the same Jacobian: with the observed information
-(what `fit_outline` reports) and with JᵀJ. Reported: the spread (standard deviation) of the
-fitted λ0⁺ over the replicates against the median and the maximum of each kind of error bar.
+fit is run as `fit_outline` runs it (shape library start, `StatisticalLM`, least squares),
+and the standard error of λ0⁺ is computed three ways from the same fit: the sandwich of the
+observed information with the per-point meat (what `fit_outline` reports;
+`antherjax.fit.uncertainty.score_covariance`), the same observed information with the
+first-order meat σ̂² Σ wᵢ² ∇dᵢ∇dᵢᵀ (what it reported before), and Gauss–Newton's JᵀJ.
+Reported: the spread (standard deviation) of the fitted λ0⁺ over the replicates against the
+median and the maximum of each kind of error bar.
 
 Usage: python fitting/error_bars.py [--replicates N]; writes fitting/results/error_bars.md.
 """
@@ -22,13 +25,18 @@ from antherjax.fit.library import best_starts, build_library
 from antherjax.fit.lm import LMSettings
 from antherjax.fit.misfit import padded_size, prepare
 from antherjax.fit.single import case_specs, fit_case, make_setup
-from antherjax.fit.uncertainty import error_bars, observed_information
+from antherjax.fit.uncertainty import error_bars, point_hessians, score_covariance
 from antherjax.solvers.numerics import DEFAULT
 from report import spread_uncertainty, write_markdown
 
 CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
           "designs": [("crowded near the base", 1.0, "arclength"), ("even", 0.0, "uniform")],
           "replicates": 40, "seed": 5}
+
+
+LABELS = {"point": "observed information, per-point meat (fit_outline)",
+          "first": "observed information, first-order meat (before)",
+          "JtJ": "Gauss–Newton JᵀJ"}
 
 
 def one_fit(out, params, weights, L0):
@@ -40,11 +48,15 @@ def one_fit(out, params, weights, L0):
     fit = fit_case(start, prob, setup, specs[2], LMSettings(60, 1e-5))
     run = fit.run
     lam = float(setup.free.natural(run.z)[0])
-    info = observed_information(run.z, fit.args, specs[2])
+    hess = point_hessians(run.z, fit.args, specs[2])
+    n = prob.n
+    d = run.d[:n]
+    meat = score_covariance(hess[:n], prob.sw[:n] ** 2, d, np.ones(n), run.jac.shape[1])
     se = {}
-    for label, h in (("observed", info), ("JtJ", None)):
+    for label, h, b in (("point", hess.sum(0), meat), ("first", hess.sum(0), None),
+                        ("JtJ", None, None)):
         bars = error_bars(run.jac, setup.free.names, [lam], setup.free.log, prob.sw, run.r,
-                          prob.n, 1e-4, information=h)
+                          prob.n, 1e-4, information=h, meat=b)
         se[label] = float(bars.stderr[0])
     return lam, se
 
@@ -56,7 +68,7 @@ def run(replicates):
     rng = np.random.default_rng(cfg["seed"])
     rows, t0 = [], time.perf_counter()
     for name, uneven, weights in cfg["designs"]:
-        lams, se_obs, se_gn = [], [], []
+        lams, ses = [], {k: [] for k in LABELS}
         for i in range(replicates):
             out, _ = aj.synthetic_outline(params, cfg["lambda_true"], cfg["L0_um"],
                                           n=cfg["n_points"], noise_um=cfg["noise_um"],
@@ -64,37 +76,38 @@ def run(replicates):
                                           uneven=uneven, transitions=tr)
             lam, se = one_fit(out, params, weights, cfg["L0_um"])
             lams.append(lam)
-            se_obs.append(se["observed"])
-            se_gn.append(se["JtJ"])
-        row = dict(design=name, weights=weights, spread=float(np.std(lams, ddof=1)),
-                   obs_median=float(np.median(se_obs)), obs_max=float(np.max(se_obs)),
-                   gn_median=float(np.median(se_gn)), gn_max=float(np.max(se_gn)),
-                   ratio_max=float(np.max(np.array(se_gn) / np.array(se_obs))))
+            for k in LABELS:
+                ses[k].append(se[k])
+        err = np.array(lams) - cfg["lambda_true"]
+        row = dict(design=name, weights=weights, spread=float(np.std(lams, ddof=1)))
+        for k in LABELS:
+            v = np.array(ses[k])
+            row[k] = (float(np.median(v)), float(np.max(v)), float(np.mean(np.abs(err) <= 1.96 * v)))
         rows.append(row)
-        print(f"  {name}: spread {row['spread']:.2e}, observed {row['obs_median']:.2e} "
-              f"(max {row['obs_max']:.2e}), JtJ {row['gn_median']:.2e} (max {row['gn_max']:.2e})"
-              f" [{time.perf_counter() - t0:.0f} s]", flush=True)
+        print(f"  {name}: spread {row['spread']:.2e}; " + "; ".join(
+            f"{LABELS[k]} median {row[k][0]:.2e} (max {row[k][1]:.2e}, 95 % coverage "
+            f"{row[k][2]:.0%})" for k in LABELS) + f" [{time.perf_counter() - t0:.0f} s]",
+            flush=True)
     return cfg, rows, time.perf_counter() - t0
 
 
 def write(cfg, rows, seconds, path):
     lines = [
-        "# Error bars of λ0⁺: observed information against Gauss–Newton's JᵀJ",
+        "# Error bars of λ0⁺: the sandwich's meat, and the observed information against JᵀJ",
         "",
         "Generated by `fitting/error_bars.py`. Synthetic lily outlines at λ0⁺ = "
         f"{cfg['lambda_true']} (case II), {cfg['n_points']} points, {cfg['noise_um']} µm noise, "
-        f"{cfg['replicates']} replicates per design; the same fit, two error bars.",
+        f"{cfg['replicates']} replicates per design; the same fit, three error bars.",
         "",
         f"Configuration: `{cfg}`",
         "",
-        "| design | weights | spread of fitted λ0⁺ | observed information: median (max) | "
-        "JᵀJ: median (max) | largest JᵀJ / observed |",
-        "|---|---|---|---|---|---|",
+        "| design | weights | spread of fitted λ0⁺ | " + " | ".join(
+            f"{v}: median (max); 95 % coverage" for v in LABELS.values()) + " |",
+        "|---|---|---|" + "---|" * len(LABELS),
     ]
     for r in rows:
-        lines.append(f"| {r['design']} | {r['weights']} | {r['spread']:.2e} | "
-                     f"{r['obs_median']:.2e} ({r['obs_max']:.2e}) | "
-                     f"{r['gn_median']:.2e} ({r['gn_max']:.2e}) | {r['ratio_max']:.1f} |")
+        lines.append(f"| {r['design']} | {r['weights']} | {r['spread']:.2e} | " + " | ".join(
+            f"{r[k][0]:.2e} ({r[k][1]:.2e}); {r[k][2]:.0%}" for k in LABELS) + " |")
     lines += ["", "A calibrated error bar has its median near the spread (which itself has a "
               f"relative uncertainty of {spread_uncertainty(cfg['replicates'])}).", "",
               f"Run time: {seconds:.0f} s (including JAX compilation)."]

@@ -54,12 +54,12 @@ from .geometry import from_model_frame, rotate
 from .library import Start, best_starts, build_library
 from .lm import LMRun, LMSettings, converged, run_lm
 from .misfit import (
-    MisfitSpec, Problem, ResidualArgs, check_loss, influence, outline_points, padded_size,
-    prepare, slope,
+    MisfitSpec, Problem, ResidualArgs, check_loss, curvature, influence, outline_points,
+    padded_size, prepare, slope,
 )
 from .outline import check_length, length_from, lengths_from
 from .results import FitResult
-from .uncertainty import error_bars, observed_information
+from .uncertainty import error_bars, point_hessians, score_covariance
 
 #: Below this fraction of the wall covered by the outline, a fit counts as partial.
 PARTIAL = 0.9
@@ -237,17 +237,24 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
     # the robust cost's observed information (Gauss–Newton of r̃ where that is not usable).
     d = np.where(prob.sw > 0, run.d, 0.0)
     jac_d = run.jac / slope(d, scale, loss)[:, None]
+    info = meat = None
+    if information is not None:  # the per-point Hessians (`point_hessians`)
+        info = information.sum(0)
+        meat = score_covariance(information[:n], prob.sw[:n] ** 2,
+                                influence(d[:n], scale, loss), curvature(d[:n], scale, loss),
+                                run.jac.shape[1])
     cov, se, report = error_bars(jac_d, free.names, vals, free.log, prob.sw,
                                  prob.sw * influence(d, scale, loss), n, ident_tol,
-                                 information=information, gauss_newton=run.jac.T @ run.jac)
+                                 information=info, gauss_newton=run.jac.T @ run.jac, meat=meat)
     rot, t = float(z[k]), np.asarray(z[k + 1 : k + 3])
     L0_fit = float(run.L0_um)
     covered = float(np.ptp(run.foot[:n]))
     warnings = []
     if covered < PARTIAL and case != 3:
-        text = (f"the outline covers {covered:.0%} of the wall: error bars of closed (case "
-                f"{CASE_NAMES[case]}) walls traced in part are linearised and too narrow "
-                "(recovery study: 75-85 % coverage of nominal 95 % intervals)")
+        text = (f"the outline covers {covered:.0%} of the wall: a closed (case "
+                f"{CASE_NAMES[case]}) wall traced in part can slide along the part that is "
+                "missing, which biases lambda_plus by up to about one error bar (recovery "
+                "study, walls traced from s = 0.3: 85-100 % coverage of nominal 95 % intervals)")
         report = eqx.tree_at(lambda rep: rep.notes, report, report.notes + (text,))
         warnings.append(text)
     p_fit = free.set(best.start.p, z)
@@ -385,7 +392,7 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
         if case == fit.case:
             best = (f, verdict)
     fit, verdict = best
-    info = observed_information(fit.run.z, fit.args, final)
+    info = point_hessians(fit.run.z, fit.args, final)
     return _finish(outline, prob, fit, verdict, [entries[c] for c in setup.case_codes], setup,
                    mirror, ident_tol, check_stability, numerics, info)
 

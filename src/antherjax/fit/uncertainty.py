@@ -1,14 +1,29 @@
 r"""Error bars and identifiability of a fit: the observed information and the sandwich covariance.
 
-**Error bars.** The fit solves $\sum_i w_i\,\psi(d_i)\,\nabla d_i = 0$ (ψ = ρ' of the loss,
-ψ(d) = d for least squares), so the covariance of the fit coordinates z is the M-estimator's
-sandwich $\overline{\psi^2}\, H^{-1} (\textstyle\sum_i w_i^2 \nabla d_i \nabla d_i^\top) H^{-1}$
-($\overline{\psi^2} = \sum_i \psi(d_i)^2/(n - p)$ with the placement's 3 parameters counted),
-where $H = \nabla^2 \sum_i w_i\rho(d_i) = \tfrac12\nabla^2\|\tilde r\|^2$ is the *observed
-information* of the robust cost ([`observed_information`][antherjax.fit.uncertainty.observed_information]),
-not Gauss–Newton's $J^\top J$ (which is used only where $H$ is not positive definite); it is
-then mapped to natural units (log-scale parameters by the delta method). For least squares
-this is $\sigma^2 H^{-1} J^\top W J H^{-1}$.
+**Error bars.** The fit solves $\sum_i w_i \nabla\rho_i = 0$ ($\rho_i = \rho(d_i)$ the loss of
+point i's distance, ψ = ρ' and ψ(d) = d for least squares), so the covariance of the fit
+coordinates z is the M-estimator's sandwich $H^{-1} B H^{-1}$ with
+
+$$H = \sum_i w_i \nabla^2\rho_i, \qquad
+  B = \operatorname{Var}\Big(\sum_i w_i \nabla\rho_i\Big) = \sum_i w_i^2\,
+  \mathbb E[\nabla\rho_i \nabla\rho_i^\top] \approx \hat\kappa\,\Big[\sum_i w_i^2 \nabla^2\rho_i\Big]_+,
+  \qquad \hat\kappa = \frac{\sum_i \psi(d_i)^2/(n - p)}{\sum_i \psi'(d_i)/n}.$$
+
+$H$ is the *observed information* of the (robust) cost
+([`observed_information`][antherjax.fit.uncertainty.observed_information]), not
+Gauss–Newton's $J^\top J$ (used only where $H$ is not positive definite). The meat $B$ uses
+each point's own observed information ([`point_hessians`][antherjax.fit.uncertainty.point_hessians];
+the sum made positive semi-definite, $[\cdot]_+$) through the per-point
+information identity $\mathbb E[\psi^2 \nabla d\nabla d^\top] = \kappa\,\mathbb E[\psi' \nabla d
+\nabla d^\top]$, $\kappa = \mathbb E\psi^2/\mathbb E\psi'$ ($\sigma^2$ for least squares, whose
+uniformly weighted sandwich is then $\hat\sigma^2 H^{-1}$). Why not the first-order meat
+$\overline{\psi^2}\sum_i w_i^2\nabla d_i\nabla d_i^\top$ used before: where the placement
+slides the points along the wall, $H$ is fixed by the residuals' second-order terms (a point
+beyond an end of the wall is at a Euclidean distance from it, so its tangential offset
+counts too), and the first-order meat leaves that part of each point's noise out. With a
+redescending loss that made the error bars 0.6–0.7× the Monte Carlo spread of crowded whole
+walls (`fitting/calibration.py`; 0.9–1.0× with this meat). Then mapped to natural units
+(log-scale parameters by the delta method).
 
 **Identifiability.** The singular values of the column-normalised $J$: a direction with a
 relative singular value below `tol` marks the parameters it involves as not identifiable
@@ -18,6 +33,7 @@ correlated pairs are listed with what the correlation means for the user.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -27,10 +43,29 @@ from .misfit import MisfitSpec, ResidualArgs, jacobian
 from .results import Identifiability
 
 
+def point_hessians(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5, mask=None):
+    r"""Each residual's Hessian $\nabla^2(\tfrac12\tilde r_i^2) = w_i\nabla^2\rho(d_i)$ at z, an
+    array (rows, p, p), by central differences of the per-point gradients
+    $\tilde r_i\nabla\tilde r_i$ (2 p calls of the compiled residual Jacobian, no further
+    compilation). Their sum is the [observed information][antherjax.fit.uncertainty.observed_information];
+    each one, the sandwich's meat ([`score_covariance`][antherjax.fit.uncertainty.score_covariance]).
+    `mask`: rows where it is false are zero."""
+    z = np.asarray(z, dtype=float)
+    h = rel_step * (1.0 + np.abs(z))
+    keep = 1.0 if mask is None else np.asarray(mask, dtype=float)
+
+    def grads(zz):
+        jac, res = jacobian(np.asarray(zz, float), args, spec)
+        return np.asarray(jac) * (np.asarray(res.r) * keep)[:, None]
+
+    cols = np.stack([(grads(z + e) - grads(z - e)) / (2.0 * h[i])
+                     for i, e in enumerate(np.diag(h))], axis=2)
+    return 0.5 * (cols + np.swapaxes(cols, 1, 2))
+
+
 def observed_information(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5, mask=None):
-    r"""Observed information $\tfrac12\nabla^2 S = J^\top J + \sum_i r_i \nabla^2 r_i$ at z, by
-    central differences of the exact gradient $J^\top r$ (2 p calls of the compiled residual
-    Jacobian, no further compilation).
+    r"""Observed information $\tfrac12\nabla^2 S = J^\top J + \sum_i r_i \nabla^2 r_i$ at z (the
+    sum of [`point_hessians`][antherjax.fit.uncertainty.point_hessians]).
 
     Gauss–Newton keeps only $J^\top J$. That is not enough here: where the placement can
     slide the traced points along the curved wall to mimic a change of λ0⁺ (outlines crowded
@@ -40,18 +75,24 @@ def observed_information(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5,
     (median) and up to 18× on such outlines (`fitting/error_bars.py`). `mask`: only the
     residuals where it is true enter the gradient.
     """
-    z = np.asarray(z, dtype=float)
-    h = rel_step * (1.0 + np.abs(z))
+    return point_hessians(z, args, spec, rel_step, mask).sum(0)
 
-    keep = 1.0 if mask is None else np.asarray(mask, dtype=float)
 
-    def grad(zz):
-        jac, res = jacobian(np.asarray(zz, float), args, spec)
-        return np.asarray(jac).T @ (np.asarray(res.r) * keep)
-
-    cols = np.stack([(grad(z + e) - grad(z - e)) / (2.0 * h[i])
-                     for i, e in enumerate(np.diag(h))], axis=1)
-    return 0.5 * (cols + cols.T)
+def score_covariance(hessians, w, psi, dpsi, n_params):
+    r"""The sandwich's meat $B = \hat\kappa\,[\sum_i w_i H_i]_+$ from the per-point Hessians
+    $H_i = w_i\nabla^2\rho_i$ (`hessians`, real points only) and the weights `w`, with
+    $\hat\kappa = \sum\psi_i^2/(n - p) \,/\, (\sum\psi'_i/n)$ from ψ(dᵢ) (`psi`) and ψ'(dᵢ)
+    (`dpsi`). Each $H_i$ estimates its point's information with noise (its second-order part
+    $\psi_i\nabla^2 d_i$ has either sign), so the sum is taken as it is and only then made
+    positive semi-definite ($[\cdot]_+$ clips negative eigenvalues, which a covariance cannot
+    have). `None` where $\hat\kappa$ is not positive and finite."""
+    n = len(psi)
+    kappa = (float(np.sum(np.square(psi))) / max(n - n_params, 1)) / (float(np.sum(dpsi)) / n)
+    if not (math.isfinite(kappa) and kappa > 0):
+        return None
+    total = np.einsum("n,nij->ij", np.asarray(w, dtype=float), np.asarray(hessians))
+    lam, vec = np.linalg.eigh(0.5 * (total + total.T))
+    return kappa * (vec * np.maximum(lam, 0.0)) @ vec.T
 
 
 #: The combination the outline's shape fixes, for pairs of parameters it cannot separate:
@@ -95,7 +136,7 @@ class ErrorBars(NamedTuple):
 
 
 def error_bars(jac, free, values, log, sw, r, n, tol, corr_tol=0.95, nuisance=PLACEMENT,
-               information=None, gauss_newton=None) -> ErrorBars:
+               information=None, gauss_newton=None, meat=None) -> ErrorBars:
     r"""Covariance, standard errors and identifiability report from the residual Jacobian.
 
     Columns of `jac` (the Jacobian of the weighted distances $\sqrt{w_i} d_i$): the free
@@ -104,7 +145,10 @@ def error_bars(jac, free, values, log, sw, r, n, tol, corr_tol=0.95, nuisance=PL
     of least squares, or $\sqrt{w_i}\psi(d_i)$ of a robust loss; `n`: real data points;
     `tol`: relative singular value below which a direction counts as not identifiable.
     `information`: the observed information at the fit; where it is not given or not
-    positive definite, `gauss_newton` (default $J^\top J$) is used.
+    positive definite, `gauss_newton` (default $J^\top J$) is used. `meat`: the score
+    covariance $B$ ([`score_covariance`][antherjax.fit.uncertainty.score_covariance]) that goes
+    with `information`; without it (or where `information` is not used) the first-order meat
+    $\overline{\psi^2}\sum_i w_i^2\nabla d_i\nabla d_i^\top$.
     """
     k = len(free)
     names = tuple(free) + tuple(nuisance)
@@ -124,17 +168,21 @@ def error_bars(jac, free, values, log, sw, r, n, tol, corr_tol=0.95, nuisance=PL
     a = js.T @ js
     if gauss_newton is not None:
         a = np.asarray(gauss_newton) / np.outer(norms, norms)
+    observed = False
     if information is not None:
         h = np.asarray(information) / np.outer(norms, norms)
         if np.all(np.isfinite(h)) and np.all(np.linalg.eigvalsh(h) > tol**2 * np.trace(a)):
-            a = h
-    b = js.T @ (js * (sw[:, None] ** 2))
+            a, observed = h, True
     a_pinv = np.linalg.pinv(a, rcond=tol**2, hermitian=True)
-    w = sw**2
-    d = np.where(w > 0, r / np.where(sw > 0, sw, 1.0), 0.0)
-    dof = max(n - len(names), 1)
-    sigma2 = float(np.sum(d**2) / dof)
-    cov_s = sigma2 * a_pinv @ b @ a_pinv
+    if observed and meat is not None and np.all(np.isfinite(meat)):
+        cov_s = a_pinv @ (np.asarray(meat) / np.outer(norms, norms)) @ a_pinv
+    else:
+        b = js.T @ (js * (sw[:, None] ** 2))
+        w = sw**2
+        d = np.where(w > 0, r / np.where(sw > 0, sw, 1.0), 0.0)
+        dof = max(n - len(names), 1)
+        sigma2 = float(np.sum(d**2) / dof)
+        cov_s = sigma2 * a_pinv @ b @ a_pinv
     cov_z = cov_s / np.outer(norms, norms)
     # Delta method: d(value) = value d(z) on the log scale.
     scale = np.array([v if lg else 1.0 for v, lg in zip(values, log)])
