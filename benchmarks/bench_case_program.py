@@ -8,7 +8,11 @@ program, the variants alternated in one process (the host drifts):
   program's `lax.switch` (case I branch present but not taken) and the whole traced program
   (`equilibrium_of_vector`, admissibility checks included);
 - how close a cubic guess (4-point Lagrange in λ0⁺ through the stable case II samples) comes
-  to the root, against the linear guess the solver uses.
+  to the root, against the linear guess the solver uses;
+- in a dense sweep (`aj.equilibria`, steps of 0.01, case II 1.41–1.67 and case I 1.70–2.30),
+  how close the sweep's quadratic guess (`guesses.swept_guess`, through the three roots before
+  each point) comes to the root against the family's interpolation, and how far the sweep's
+  (m(0), F) lie from a solve at `newton_tol=1e-14`.
 
     .venv/bin/python benchmarks/bench_case_program.py [--rounds N]
 """
@@ -24,7 +28,7 @@ import numpy as np
 
 import antherjax as aj
 from antherjax.analysis import equilibrium as E
-from antherjax.analysis.guesses import stable_case_ii_guess
+from antherjax.analysis.guesses import case_i_guess, stable_case_ii_guess, swept_guess
 from antherjax.analysis.family import closed_family
 from antherjax.model import rod
 from antherjax.solvers import shooting
@@ -98,6 +102,38 @@ def main(argv=None):
         cub.append(np.abs(cubic(lam) - u).max())
     print(f"  guess error over 21 λ0⁺ in (1.41, 1.67): linear {min(lin):.1e}–{max(lin):.1e}, "
           f"cubic {min(cub):.1e}–{max(cub):.1e}")
+    swept(params, br)
+
+
+SWEEPS = {2: np.arange(1.41, 1.675, 0.01), 1: np.arange(1.70, 2.305, 0.01)}
+
+
+def swept(params, br):
+    """The sweep's quadratic guess and its accuracy (relative to 1 + |u|)."""
+    tight = aj.Numerics(newton_tol=1e-14)
+    for case, lams in SWEEPS.items():
+        eq = aj.equilibria(params, lams)
+        ref = aj.equilibria(params, lams, numerics=tight)
+        keys = ("moment_base", "contact_force") + (("contact_s",) if case == 1 else ())
+        u = np.stack([np.asarray(getattr(eq, k)) for k in keys], -1)
+        u_ref = np.stack([np.asarray(getattr(ref, k)) for k in keys], -1)
+        family_of = stable_case_ii_guess if case == 2 else case_i_guess
+        quad, fam, chosen = [], [], 0
+        for j in range(3, len(lams)):
+            g = np.asarray(swept_guess(br, case, lams[j], jnp.asarray(lams[j - 3:j]),
+                                       jnp.asarray(u_ref[j - 3:j]), 3))
+            f = np.asarray(family_of(br, lams[j]))
+            scale = 1.0 + np.abs(u_ref[j])
+            fam.append(np.max(np.abs(f - u_ref[j]) / scale))
+            if not np.array_equal(g, f):
+                chosen += 1
+                quad.append(np.max(np.abs(g - u_ref[j]) / scale))
+        err = np.max(np.abs(u[:, :2] - u_ref[:, :2]) / (1.0 + np.abs(u_ref[:, :2])))
+        name = "II" if case == 2 else "I"
+        q = f"{min(quad):.1e}–{max(quad):.1e}" if quad else "never used"
+        print(f"  case {name} sweep, {len(lams)} λ0⁺ {lams[0]:.2f}–{lams[-1]:.2f}: quadratic "
+              f"guess used at {chosen} of {len(lams) - 3}, {q} from the root; family guess "
+              f"{min(fam):.1e}–{max(fam):.1e}; sweep against newton_tol=1e-14: {err:.1e}")
 
 
 if __name__ == "__main__":

@@ -75,10 +75,11 @@ def swept_guess(branches: ClosedBranches, case: int, lam_plus, lams, us, count):
     $$u(\lambda_0^+) \approx \sum_j u_j \prod_{k \ne j}
       \frac{\lambda_0^+ - \lambda_k}{\lambda_j - \lambda_k}.$$
 
-    On the wild type, for 64 λ0⁺ over cases II and I (steps of 0.01), it lies within
-    3e-5-1.5e-4 of the root (relative to $1 + |u|$), against 1e-3-1e-2 for the family's
-    interpolation (`stable_case_ii_guess`, `case_i_guess`): close enough that Newton's second
-    step is a chord step ([`antherjax.solvers.newton.ForwardNewton`][]). The family's guess
+    On the wild type, in sweeps with steps of 0.01, it lies 2.0e-5-6.2e-5 (case II,
+    1.41-1.67) and 1.2e-5-1.3e-4 (case I, 1.70-2.30) from the root, relative to $1 + |u|$,
+    against 1.6e-4-2.3e-3 and 8.4e-5-2.6e-2 for the family's interpolation
+    (`stable_case_ii_guess`, `case_i_guess`; `benchmarks/bench_case_program.py`): close enough
+    that Newton's second step is a chord step ([`antherjax.solvers.newton.ForwardNewton`][]). The family's guess
     is kept where the three solutions span more than twice the family's sample spacing, where
     the two guesses differ by more than `EXTRAPOLATION_GAP` (a sign the quadratic is not to be
     trusted), and, in case II, next to the fold, where the stable and unstable solutions meet
