@@ -24,7 +24,7 @@ import antherjax as aj
 from antherjax.fit.library import best_starts, build_library
 from antherjax.fit.lm import LMSettings
 from antherjax.fit.misfit import padded_size, prepare
-from antherjax.fit.single import case_specs, fit_case, make_setup
+from antherjax.fit.casefit import case_specs, fit_case, make_setup
 from antherjax.fit.uncertainty import error_bars, point_hessians, score_covariance
 from antherjax.solvers.numerics import DEFAULT
 from report import spread_uncertainty, write_markdown

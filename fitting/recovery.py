@@ -105,9 +105,10 @@ def report(cfg, rows, elapsed):
         f"per row each row's coverage has a binomial uncertainty of "
         f"±{math.sqrt(0.95 * 0.05 / cfg['replicates']):.2f} (at a true 0.95) and its "
         f"RMSE a relative uncertainty of ±{1 / math.sqrt(2 * cfg['replicates']):.0%}. "
-        "Error bars use the observed information (the full Hessian of the misfit, by "
-        "differences of its exact gradient), not Gauss–Newton's JᵀJ, which came out 2.4× too "
-        "wide (median; up to 18×) on outlines crowded near the base (`fitting/error_bars.py`).",
+        "Error bars are the sandwich of the observed information (the full Hessian of the "
+        "misfit, by differences of its exact gradient) and the per-point meat "
+        "(`antherjax.fit.uncertainty`); Gauss–Newton's JᵀJ came out 2.4× too wide (median; "
+        "up to 18×) on outlines crowded near the base (`fitting/error_bars.py`).",
         "",
         f"Run time: {elapsed:.0f} s (including JAX compilation).",
     ]

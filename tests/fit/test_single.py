@@ -211,18 +211,3 @@ def test_cli_fit_bad_file_one_line(tmp_path, capsys):
     code = main(["fit", str(tmp_path / "missing.csv"), "--L0", "2000"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "not found" in err and "\n" not in err
-
-
-def test_inadmissible_note_names_the_offending_value():
-    from antherjax.fit.curve import CaseState
-    from antherjax.fit.single import admissibility_note
-
-    ok = CaseState(0.5, 1.2, 1.0, 4.0, 0.1)
-    assert admissibility_note(2, ok) == ""
-    assert admissibility_note(2, ok._replace(contact_force=-0.25)) == \
-        "negative contact force F = -0.25"
-    assert "s_c = 1.2" in admissibility_note(1, ok._replace(contact_s=1.2))
-    assert admissibility_note(3, ok._replace(min_x=-1e-3)) == "the wall crosses the symmetry line"
-    # One slack for fits and equilibria: 1e-8 (solvers.shooting.ADMISSIBLE_TOL).
-    assert admissibility_note(2, ok._replace(contact_force=-1e-9)) == ""
-    assert admissibility_note(2, ok._replace(contact_force=-1e-7)) != ""

@@ -27,7 +27,10 @@ to the fitted wall and their foot points s ∈ [0, 1] on it:
 - **Direction**: the foot points run from the tip to the base as the point index grows
   (Spearman correlation < −0.5): the outline was traced tip → base. The fit itself does not
   depend on the order of the points (point-to-curve distances; the starts try both orders), so
-  it is fitted the right way round; a warning says so.
+  it is fitted the right way round; a warning says so. Where the shape does not tell the ends
+  apart (an open wall traced in part is a circular arc) and the traced order fits about as
+  well, the fit keeps the file's order instead and warns of the other reading
+  ([`antherjax.fit.casefit.as_traced`][], `ORDER_EXCESS`).
 
 `adequate` is true when the fit converged and none of the checks that question the model
 (misfit against noise, smoothness, length, runs, outlier share) fired; the direction, the

@@ -149,7 +149,7 @@ HYPOTHESIS_ICP, FINAL_ICP = 4, 2
 
 
 @program("fit-placement")
-def place_on_curves(data, w, curves):
+def place_on_curves(data, w, curves, as_traced):
     """Best rigid placement of one outline on each of a set of model curves, and its misfit.
 
     Correspondence by arc length under six hypotheses — the outline covers the whole wall,
@@ -161,8 +161,9 @@ def place_on_curves(data, w, curves):
     right one). Comparing the hypotheses on a subset makes the scan 2–3× cheaper for 64–128
     points; the final full iterations give the same misfit as refining every hypothesis on
     every point. `data` (n, 2) centred, in L0 units; `w` (n,) weights (0 on padding, which
-    comes last); `curves` (k, m, 2). **Returns:** weighted mean-square signed distance (k,),
-    rotation (k,), translation (k, 2).
+    comes last); `curves` (k, m, 2); `as_traced` (a boolean array) keeps only the three
+    hypotheses of the outline traced base → tip. **Returns:** weighted mean-square signed
+    distance (k,), rotation (k,), translation (k, 2).
     """
     w = w / jnp.sum(w)
     sd = jnp.concatenate([jnp.zeros(1), jnp.cumsum(jnp.hypot(*jnp.diff(data, axis=0).T))])
@@ -198,7 +199,7 @@ def place_on_curves(data, w, curves):
             return jnp.sum(w_few * d**2), rot, t
 
         cost, rot, t = jax.vmap(one_hyp)(hyps)
-        j = jnp.argmin(cost)
+        j = jnp.argmin(jnp.where(as_traced & (jnp.arange(6) >= 3), jnp.inf, cost))
         (rot, t), _ = jax.lax.scan(icp(data, w, curve), (rot[j], t[j]), None, length=FINAL_ICP)
         d = signed_distance(to_model_frame(data, rot, t), curve[:, 0], curve[:, 1])
         return jnp.sum(w * d**2), rot, t

@@ -105,18 +105,20 @@ def lambda_for_curvature(params, kappa):
 
 
 def best_starts(prob: Problem, libs: dict, params, tr, open_spec: WallSpec, *,
-                from_curvature: bool) -> dict:
+                from_curvature: bool, as_traced: bool = False) -> dict:
     """Per case: the library member the outline fits best after a rigid placement (a
     `Start`). With `from_curvature`, case III also tries the free arc with the outline's own
     curvature (it covers walls opened wider than the library reaches); `open_spec` is case
-    III's wall (the libraries' walls have its `n_model` points)."""
+    III's wall (the libraries' walls have its `n_model` points). `as_traced`: only placements
+    that run from the base at the first point to the tip at the last."""
     data, w = to_device(prob.data), to_device(prob.sw**2)
+    order = to_device(np.bool_(as_traced))
     sub = np.unique(np.linspace(0, open_spec.n_model - 1, SCAN_POINTS).round().astype(int))
     starts = {}
     for case, lib in libs.items():
         if lib is None:
             continue
-        placed = place_on_curves(data, w, to_device(lib.curves[:, sub]))
+        placed = place_on_curves(data, w, to_device(lib.curves[:, sub]), order)
         cost, rot, t = (np.asarray(a) for a in placed)
         j = int(np.argmin(cost))
         starts[case] = Start(float(cost[j]), lib.p[j], lib.u[j], float(rot[j]), t[j])
@@ -127,7 +129,7 @@ def best_starts(prob: Problem, libs: dict, params, tr, open_spec: WallSpec, *,
         p = params.to_vector(max(lam, 0.05))
         cx, cy, _, _ = wall_at(p, np.zeros(3), open_spec)
         cost, rot, t = (np.asarray(a)[0] for a in place_on_curves(
-            data, w, np.stack([np.asarray(cx), np.asarray(cy)], -1)[None, sub]))
+            data, w, np.stack([np.asarray(cx), np.asarray(cy)], -1)[None, sub], order))
         if float(cost) < starts[3].cost:
             starts[3] = Start(float(cost), np.asarray(p), np.zeros(3), float(rot), t)
     return starts

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import equinox as eqx
 import numpy as np
@@ -43,19 +43,20 @@ from ..analysis.equilibrium import equilibrium
 from ..analysis.transitions import transitions
 from ..errors import AntherError, ConvergenceError, ParameterError
 from ..model import rod
-from ..model.constants import CASE_CODES, CASE_NAMES
+from ..model.constants import CASE_NAMES
 from ..model.params import FIELDS, AntherParams
-from ..solvers import shooting
 from ..solvers.numerics import DEFAULT, Numerics
-from .curve import CaseState, WallSpec
-from .diagnostics import FLOOR_REL, diagnose, outline_noise, robust_scale
-from .free import FreeMap
+from .casefit import (
+    CaseFit, Setup, Verdict, as_traced, case_specs, fit_case, judge, loss_scale, make_setup,
+    misfits, rescaled,
+)
+from .curve import CaseState
+from .diagnostics import diagnose, outline_noise
 from .geometry import from_model_frame, rotate
-from .library import Start, best_starts, build_library
-from .lm import LMRun, LMSettings, converged, run_lm
+from .library import best_starts, build_library
+from .lm import LMSettings, converged, run_lm
 from .misfit import (
-    MisfitSpec, Problem, ResidualArgs, check_loss, curvature, influence, outline_points,
-    padded_size, prepare, slope,
+    Problem, curvature, influence, outline_points, padded_size, prepare, slope,
 )
 from .outline import check_length, length_from, lengths_from
 from .results import FitResult
@@ -65,128 +66,6 @@ from .uncertainty import error_bars, point_hessians, score_covariance
 PARTIAL = 0.9
 #: `refine` continues unconverged candidates whose misfit is within this factor of the best.
 COMPETITIVE = 3.0
-#: Loss scale c in units of the noise level: about 95 % efficiency on Gaussian tracing noise.
-SCALE_K = {"linear": 1.0, "soft_l1": 2.0, "huber": 1.345, "cauchy": 2.385}
-#: The winner is refitted with the scale of its own distances when it is off by this factor.
-RESCALE = 1.25
-#: Losses whose cases are first fitted with a convex one (a redescending loss is not convex:
-#: far from the optimum it would ignore the points it should move towards).
-START_LOSS = {"cauchy": "soft_l1"}
-
-
-class Setup(NamedTuple):
-    """What one call fixes for all its outlines."""
-
-    free: FreeMap
-    case_codes: tuple  # the cases to try, in the order given
-    params: AntherParams  # start (and fixed) values
-    tr: object  # the transitions of `params`, or None (no closed family: only case III)
-    L0_um: float  # given (the start when L0 is free)
-    loss: str = "linear"
-
-
-def make_setup(L0_um, params, free, cases, lambda_plus, numerics, loss="linear") -> Setup:
-    """Validate the arguments shared by the outlines of a call and locate the transitions."""
-    free = FreeMap.of(free, length=True)
-    check_loss(loss)
-    L0_um = check_length(L0_um)
-    params = AntherParams.lily() if params is None else params
-    codes = []
-    for c in cases:
-        if c not in CASE_CODES:
-            raise ParameterError(f"unknown case {c!r}: choose from I, II, III")
-        codes.append(CASE_CODES[c])
-    if lambda_plus is None and "lambda_plus" not in free.names:
-        raise ParameterError("lambda_plus is not free: give its value")
-    try:
-        tr = transitions(params, numerics=numerics)
-    except ConvergenceError:
-        tr = None  # no closed family at the start parameters: only case III can be started
-    return Setup(free, tuple(codes), params, tr, float(L0_um), loss)
-
-
-def case_specs(setup: Setup, numerics: Numerics, n_model: int) -> dict:
-    """The `MisfitSpec` of every case tried, and of case III (the curvature start needs its
-    wall even when case III is not tried)."""
-    return {case: MisfitSpec(WallSpec(case, setup.params.formulation, numerics, n_model),
-                             setup.free, START_LOSS.get(setup.loss, setup.loss))
-            for case in (*setup.case_codes, 3)}
-
-
-class CaseFit(NamedTuple):
-    """One forced case's Levenberg–Marquardt fit of an outline (host side)."""
-
-    case: int
-    run: LMRun
-    steps: int  # over all rounds
-    args: ResidualArgs
-    start: Start
-
-
-class Verdict(NamedTuple):
-    """How a `CaseFit` fared."""
-
-    rms: float  # µm
-    converged: bool
-    admissible: bool
-    note: str  # why it is inadmissible ("" if it is not)
-    score: float = math.nan  # √(mean r̃²) (µm): the loss's misfit, = rms for least squares
-
-    @property
-    def ok(self) -> bool:
-        return self.admissible and self.converged
-
-    @property
-    def rank(self) -> tuple:
-        """Sort key: admissible and converged first, then the smaller (robust) misfit."""
-        return (not self.ok, self.score if math.isfinite(self.score) else math.inf)
-
-
-def admissibility_note(case: int, state: CaseState) -> str:
-    """"" if the fitted equilibrium is admissible, else why not (with the offending value)."""
-    code = int(shooting.inadmissibility(
-        case, np.float64(state.contact_force), np.float64(state.contact_s),
-        np.float64(state.tip_angle), np.float64(state.min_x), xp=np))
-    detail = {3: f": s_c = {state.contact_s:.3g}", 4: f" F = {state.contact_force:.3g}"}
-    return shooting.INADMISSIBLE[code] + detail.get(code, "")
-
-
-def fit_case(start: Start, prob: Problem, setup: Setup, spec: MisfitSpec,
-             settings: LMSettings, scale: float = 1.0) -> CaseFit:
-    """Levenberg–Marquardt of one outline with `spec`'s case forced, from a library start
-    (its parameters, placement and unknowns as the Newton anchor); `scale`: the loss scale
-    (µm)."""
-    z0 = setup.free.pack(start.p, start.rotation, start.translation, setup.L0_um)
-    args = ResidualArgs.of(start.p, start.p, start.u, prob, setup.L0_um, scale)
-    run = run_lm(z0, args, spec, settings)
-    return CaseFit(spec.wall.case, run, run.steps, args, start)
-
-
-def misfits(run: LMRun, prob: Problem) -> tuple:
-    """(rms of the distances, √mean r̃²) in µm over the real points; inf where the last
-    residual evaluation failed."""
-    n = prob.n
-    if not run.last_ok:
-        return math.inf, math.inf
-    sw = prob.sw[:n]
-    rt = np.where(sw > 0, run.r[:n] / np.where(sw > 0, sw, 1.0), run.d[:n])
-    return float(np.sqrt(np.mean(run.d[:n] ** 2))), float(np.sqrt(np.mean(rt**2)))
-
-
-def judge(fit: CaseFit, prob: Problem) -> Verdict:
-    """Misfit, convergence and admissibility of a forced-case fit."""
-    note = admissibility_note(fit.case, fit.run.state)
-    rms_um, score = misfits(fit.run, prob)
-    return Verdict(rms_um, converged(fit.run, prob), not note, note, score)
-
-
-def loss_scale(setup: Setup, sigma: float) -> float:
-    """The loss scale c = k·max(σ, floor) (µm) for a noise level σ."""
-    floor = FLOOR_REL * setup.L0_um
-    sigma = sigma if math.isfinite(sigma) else floor
-    return SCALE_K[setup.loss] * max(sigma, floor)
-
-
 def _to_outline_frame(points_model, rot, t, centre, L0_um, mirror):
     """Model-frame points (n, 2) → the outline's own frame (µm)."""
     back = from_model_frame(np.asarray(points_model), rot, t) * L0_um + centre
@@ -226,7 +105,7 @@ def check_stable(params, lam, case, state: CaseState, numerics) -> bool:
 
 
 def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, mirror,
-            ident_tol, check_stability, numerics, information) -> FitResult:
+            ident_tol, check_stability, numerics, information, notes=()) -> FitResult:
     run, case, free = best.run, best.case, setup.free
     z, state = run.z, run.state
     ok, why = verdict.ok, verdict.note
@@ -249,7 +128,7 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
     rot, t = float(z[k]), np.asarray(z[k + 1 : k + 3])
     L0_fit = float(run.L0_um)
     covered = float(np.ptp(run.foot[:n]))
-    warnings = []
+    warnings = list(notes)
     if covered < PARTIAL and case != 3:
         text = (f"the outline covers {covered:.0%} of the wall: a closed (case "
                 f"{CASE_NAMES[case]}) wall traced in part can slide along the part that is "
@@ -316,22 +195,6 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
     )
 
 
-def _rescaled(fit: CaseFit, prob: Problem, setup: Setup, spec: MisfitSpec,
-              settings: LMSettings) -> CaseFit:
-    """The winner refitted (warm) with the loss scale of its own distances, when the outline's
-    noise estimate put it more than `RESCALE` off, and with the final loss when the cases were
-    fitted with a convex start loss (`START_LOSS`); `spec` has the final loss."""
-    if setup.loss == "linear" or not fit.run.last_ok:
-        return fit
-    scale = loss_scale(setup, robust_scale(fit.run.d[: prob.n]))
-    old = float(fit.args.scale)
-    if 1.0 / RESCALE < scale / old < RESCALE and setup.loss not in START_LOSS:
-        return fit
-    args = fit.args._replace(scale=scale)
-    run = run_lm(fit.run.z, args, spec, settings)
-    return fit._replace(run=run, steps=fit.steps + run.steps, args=args)
-
-
 def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, refine, mirror,
              ident_tol, check_stability, numerics, say) -> FitResult:
     """Screen the cases on the shape library, fit the competitive ones, keep the best."""
@@ -379,7 +242,9 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
         raise ConvergenceError("no case could be started for this outline "
                                "(no start equilibrium at the start parameters)")
     final = specs[best[0].case]._replace(loss=setup.loss)
-    fit = _rescaled(best[0], prob, setup, final, settings)
+    fit = rescaled(best[0], prob, setup, final, settings)
+    fit, order_note = as_traced(fit, prob, setup, libs, specs, final, settings,
+                                 "lambda_plus" in setup.free.names and lam_given is None)
     fits[fit.case] = fit
     for case, f in fits.items():
         verdict = judge(f, prob)
@@ -394,7 +259,8 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
     fit, verdict = best
     info = point_hessians(fit.run.z, fit.args, final)
     return _finish(outline, prob, fit, verdict, [entries[c] for c in setup.case_codes], setup,
-                   mirror, ident_tol, check_stability, numerics, info)
+                   mirror, ident_tol, check_stability, numerics, info,
+                   notes=(order_note,) if order_note else ())
 
 
 def fit_outline(
