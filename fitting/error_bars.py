@@ -1,8 +1,9 @@
 """Error bars of λ0⁺: Gauss–Newton's JᵀJ against the observed information, by Monte Carlo.
 
 Configuration (CONFIG below): lily parameters, λ0⁺ = 1.6 (case II, forced), L0* = 2000 µm,
-50 points, 3 µm noise, random rotations; two designs — points crowded near the base
-(`uneven=1`, arc-length weights) and evenly spaced (uniform weights). For each replicate the
+50 points, 3 µm noise, random rotations; three designs — points crowded near the base
+(`uneven=1`) with uniform weights (the default) and with arc-length weights, and evenly
+spaced points (uniform weights). For each replicate the
 fit is run as `fit_outline` runs it (shape library start, `StatisticalLM`, least squares),
 and the standard error of λ0⁺ is computed three ways from the same fit: the sandwich of the
 observed information with the per-point meat (what `fit_outline` reports;
@@ -23,14 +24,15 @@ import numpy as np
 import antherjax as aj
 from antherjax.fit.library import best_starts, build_library
 from antherjax.fit.lm import LMSettings
-from antherjax.fit.misfit import padded_size, prepare
 from antherjax.fit.casefit import case_specs, fit_case, make_setup
+from antherjax.fit.misfit import padded_size, prepare
 from antherjax.fit.uncertainty import error_bars, point_hessians, score_covariance
 from antherjax.solvers.numerics import DEFAULT
 from report import spread_uncertainty, write_markdown
 
 CONFIG = {"L0_um": 2000.0, "lambda_true": 1.6, "n_points": 50, "noise_um": 3.0,
-          "designs": [("crowded near the base", 1.0, "arclength"), ("even", 0.0, "uniform")],
+          "designs": [("crowded near the base", 1.0, "uniform"),
+                      ("crowded near the base", 1.0, "arclength"), ("even", 0.0, "uniform")],
           "replicates": 40, "seed": 5}
 
 

@@ -38,7 +38,9 @@ def test_an_open_arc_traced_in_part_keeps_the_order_of_the_file(lily, lily_trans
     assert res.values["lambda_plus"] == pytest.approx(1.25, abs=3 * res.stderr["lambda_plus"])
     assert not any("tip to the base" in w for w in res.warnings)
     (note,) = [w for w in res.warnings if "base from its tip" in w]
-    assert "lambda_plus = 0.75" in note and f"under {ORDER_EXCESS:g}" in note
+    assert f"under {ORDER_EXCESS:g}" in note
+    other = float(note.split("lambda_plus = ")[1].split()[0])
+    assert other == pytest.approx(0.75, abs=0.01)
     back = aj.fit_outline(aj.Outline(out.xy[::-1]), L0, lily, cases=CASES, check_stability=False)
     assert back.values["lambda_plus"] == pytest.approx(0.75, abs=0.01)
     assert any("base from its tip" in w for w in back.warnings)

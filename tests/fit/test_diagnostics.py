@@ -87,3 +87,6 @@ def test_outliers_and_reversed_order_are_warnings_that_keep_it_adequate():
     assert any("tip to the base" in w for w in rev.warnings)
     assert any("2 of 80 points are outliers" in w for w in rev.warnings)
     assert not diagnose(xy, d, t / 3.0, x, y, 1000.0, converged=False).adequate
+    # The same outliers pull a plain least-squares fit: then they make it inadequate.
+    plain = diagnose(xy, d, t / 3.0, x, y, 1000.0, converged=True, robust=False)
+    assert not plain.adequate and any("pull this least-squares fit" in w for w in plain.warnings)

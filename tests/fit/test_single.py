@@ -112,12 +112,15 @@ def test_misclicks_come_out_as_if_they_were_not_there(lily, wall_150):
     # bars of near-identical outlines differ by up to 2×; docs/fitting.md, "Calibrated?").
     assert robust.stderr["lambda_plus"] == pytest.approx(se, rel=0.3)
     assert abs(robust.values["lambda_plus"] - 1.50) < 3 * se
-    # Plain least squares is pulled away and says the model does not describe the outline.
+    # Plain least squares is pulled away (measured with uniform weights 1.4921 ± 0.0230, 3.1
+    # robust error bars off; its own error bar, swollen by the mis-clicks' residuals, covers
+    # the truth; with the arc-length weights it was 1.4743, 9.5 se off) and says the points
+    # it follows are outliers that make it inadequate.
     plain = aj.fit_outline(bad, L0, lily, cases=CASES, loss="linear")
-    # Plain least squares is pulled far off (measured 1.4743, 9.5 se; 1.5527 on an earlier
-    # version of the misfit): the contrast with the robust fit above is the point.
-    assert abs(plain.values["lambda_plus"] - 1.50) > 5 * se
-    assert plain.adequate is False and plain.warnings
+    assert abs(plain.values["lambda_plus"] - 1.50) > 2 * se
+    assert plain.stderr["lambda_plus"] > 5 * robust.stderr["lambda_plus"]
+    assert plain.adequate is False and plain.outliers == idx
+    assert any("pull this least-squares fit" in w for w in plain.warnings)
     d = robust.to_dict()
     assert d["outliers"] == list(idx) and d["adequate"] is True and d["loss"] == "cauchy"
     json.dumps(d)
@@ -144,8 +147,14 @@ def test_wall_length_free(lily, wall_150):
     res = aj.fit_outline(good, 1800.0, lily, free=("lambda_plus", "L0"), cases=CASES)
     assert res.names == ("lambda_plus", "L0") and res.converged and res.adequate
     se_l, se_lam = res.stderr["L0"], res.stderr["lambda_plus"]
-    assert se_l is not None and 1.0 < se_l < 200.0
-    assert abs(res.values["L0"] - L0) < 3 * se_l
+    # L0 and λ0⁺ lie on a ridge (r = 0.99: the shape fixes the curvature, λ-dependent, over
+    # L0), along which one fit's error bar is unreliable: in a one-off Monte Carlo of this
+    # design (24 replicates) L0's error bar ranged from 3 to 390 µm (median 58) against a
+    # spread of 9.4 µm; the fit's note says so. The estimate itself is sharp: within 50 µm
+    # (≈ 5 spreads) here.
+    assert se_l is not None and se_l > 1.0
+    assert abs(res.values["L0"] - L0) < 3 * se_l and abs(res.values["L0"] - L0) < 50.0
+    assert any("unreliable" in note for note in res.identifiability.notes)
     assert abs(res.values["lambda_plus"] - 1.50) < 3 * se_lam
     assert res.L0_um == pytest.approx(res.values["L0"])
     d = res.to_dict()

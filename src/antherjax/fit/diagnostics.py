@@ -23,7 +23,8 @@ to the fitted wall and their foot points s ∈ [0, 1] on it:
 - **Runs** (Wald–Wolfowitz) of same-signed residuals along the wall (inliers, ordered by s):
   z < −`RUNS_Z` (far fewer runs than random signs give) with s above the floor is a systematic
   misfit.
-- **Outliers**: more than `OUTLIER_SHARE` of the points.
+- **Outliers**: more than `OUTLIER_SHARE` of the points; with plain least squares
+  (`robust=False`), any: they pull that fit.
 - **Direction**: the foot points run from the tip to the base as the point index grows
   (Spearman correlation < −0.5): the outline was traced tip → base. The fit itself does not
   depend on the order of the points (point-to-curve distances; the starts try both orders), so
@@ -160,10 +161,12 @@ class Diagnostics(NamedTuple):
 
 
 def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | None = None,
-             L0_free: bool = False) -> Diagnostics:
+             L0_free: bool = False, robust: bool = True) -> Diagnostics:
     """Run the checks of the module docstring on a fitted outline: `xy` (n, 2) its points
     (µm), `d`, `foot` their distances (µm) and foot points, (`x`, `y`) the fitted wall (model
-    frame), `L0_um` the wall length used; `L0_given` its start when it was fitted."""
+    frame), `L0_um` the wall length used; `L0_given` its start when it was fitted; `robust`
+    whether the fit's loss down-weights outliers (with plain least squares they pull the fit,
+    so any outlier makes it inadequate)."""
     xy, d, foot = np.asarray(xy, float), np.asarray(d, float), np.asarray(foot, float)
     n = len(xy)
     noise = outline_noise(xy)
@@ -173,11 +176,14 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
     inl = np.setdiff1d(np.arange(n), outl)
     warnings, bad = [], []
     if outl.size:
-        warnings.append(f"{outl.size} of {n} points are outliers (more than {OUTLIER_K:g} "
-                        f"robust scales, {OUTLIER_K * max(scale, floor):.3g} um, off the wall): "
-                        f"points {', '.join(str(int(i)) for i in outl[:12])}"
-                        + (" ..." if outl.size > 12 else "")
-                        + "; mis-clicks? they are down-weighted by the robust loss")
+        named = (f"{outl.size} of {n} points are outliers (more than {OUTLIER_K:g} robust "
+                 f"scales, {OUTLIER_K * max(scale, floor):.3g} um, off the wall): points "
+                 f"{', '.join(str(int(i)) for i in outl[:12])}" + (" ..." if outl.size > 12 else ""))
+        if robust:
+            warnings.append(named + "; mis-clicks? they are down-weighted by the robust loss")
+        else:
+            bad.append(named + "; mis-clicks? they pull this least-squares fit: refit with a "
+                       "robust loss (the default, cauchy)")
     if outl.size > OUTLIER_SHARE * n:
         bad.append(f"{outl.size / n:.0%} of the points are outliers (more than "
                    f"{OUTLIER_SHARE:.0%}): the model does not describe most of this outline")

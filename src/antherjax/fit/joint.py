@@ -126,7 +126,7 @@ def fit_joint(
     per_outline: Sequence[str] | str = ("lambda_plus",),
     cases: Sequence[str] = ("I", "II", "III"),
     mirror: bool = False,
-    weights: str = "arclength",
+    weights: str = "uniform",
     max_steps: int = 60,
     tol: float = 1e-6,
     ident_tol: float = 1e-4,

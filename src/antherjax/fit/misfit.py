@@ -8,8 +8,9 @@ model wall* — the smooth spline through the `n_model` wall points of
 ([`antherjax.fit.geometry.curve_distance`][]) — in µm. Its residual is that distance passed
 through the loss ([`robust`][antherjax.fit.misfit.robust]: $\tilde r = \operatorname{sign}(d)
 \sqrt{2\rho(d)}$, so that $\sum \tilde r^2 = 2\sum\rho$ and Levenberg–Marquardt minimises the
-robust cost), times the square root of the point's weight: its share of the outline's length
-(`weights="arclength"`), so densely clicked stretches do not dominate. Point-to-curve distances
+robust cost), times the square root of the point's weight: 1 for every click by default
+(`weights="uniform"`: the tracing noise is independent per click), or its share of the
+outline's length (`weights="arclength"`), so that densely clicked stretches do not dominate. Point-to-curve distances
 need no point correspondences, so an outline that covers only part of the wall is fitted by the
 part it covers. Outlines are padded to a multiple of 32 points (weight 0) so that batches of
 similar sizes share one compilation.

@@ -106,7 +106,7 @@ def fit_shared(
     per_outline: Sequence[str] | str = ("lambda_plus",),
     cases: Sequence[str] = ("I", "II", "III"),
     mirror: bool = False,
-    weights: str = "arclength",
+    weights: str = "uniform",
     optimizer=None,
     batch_size: int = 8,
     epochs: int = 3,

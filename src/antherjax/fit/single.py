@@ -155,7 +155,7 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
                    "fitted parameters")
     data_um = outline_points(outline)
     diag = diagnose(data_um, run.d[:n], run.foot[:n], cx, cy, L0_fit, converged=bool(ok),
-                    L0_given=setup.L0_um, L0_free=free.has_length)
+                    L0_given=setup.L0_um, L0_free=free.has_length, robust=loss != "linear")
     return FitResult(
         names=free.names,
         values=dict(zip(free.names, vals)),
@@ -273,7 +273,7 @@ def fit_outline(
     lambda_plus: float | None = None,
     cases: Sequence[str] = ("I", "II", "III"),
     mirror: bool | str = False,
-    weights: str = "arclength",
+    weights: str = "uniform",
     check_stability: bool = True,
     n_model: int = 161,
     max_steps: int = 60,
@@ -314,7 +314,10 @@ def fit_outline(
     - `mirror`: `False` (the outline follows the convention of `antherjax.fit.outline`), `True`
       (it is the mirror locule), or `"auto"` (fit both, keep the better — not meaningful for a
       circular open wall, whose mirror image is another circular arc).
-    - `weights`: `"arclength"` (each point weighted by its share of the outline) or `"uniform"`.
+    - `weights`: `"uniform"` (default: every click counts alike, the tracing noise being
+      independent per click) or `"arclength"` (each point weighted by its share of the
+      outline's length, so that a densely clicked stretch does not dominate; it loses
+      precision on unevenly clicked walls: docs/fitting.md, "Weights").
     - `check_stability`: also check that the fitted configuration is the one the model reaches
       on a dehydration or rehydration path at the fitted parameters (one transitions solve).
     - `n_model`: points of the model polyline; `max_steps`, `tol`: Levenberg–Marquardt budget
@@ -346,7 +349,7 @@ def fit_outlines(
     lambda_plus: float | None = None,
     cases: Sequence[str] = ("I", "II", "III"),
     mirror: bool | str = False,
-    weights: str = "arclength",
+    weights: str = "uniform",
     check_stability: bool = True,
     n_model: int = 161,
     max_steps: int = 60,
@@ -379,7 +382,7 @@ def fit_outlines(
 
 def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free="lambda_plus",
               loss="cauchy", lambda_plus=None, cases=("I", "II", "III"), mirror=False,
-              weights="arclength", check_stability=True, n_model=161, max_steps=60, tol=1e-5,
+              weights="uniform", check_stability=True, n_model=161, max_steps=60, tol=1e-5,
               ident_tol=1e-4, numerics=DEFAULT, max_newton=12, refine=0, screen=2.0,
               progress=None):
     """[`antherjax.fit_outlines`][] one outline at a time: yields each outline's `FitResult`
