@@ -106,9 +106,9 @@ def test_misclicks_come_out_as_if_they_were_not_there(lily, wall_150):
     assert robust.case == "II" and robust.converged and robust.adequate
     assert robust.outliers == idx
     # The estimate and its error bar are those of the outline without the mis-clicks: well
-    # inside one error bar (measured 0.21 se; plain least squares is 20 se off, 1.5527).
+    # inside one error bar (measured 0.03 se).
     assert abs(robust.values["lambda_plus"] - without.values["lambda_plus"]) < 0.5 * se
-    # Measured: 0.0033 against 0.0027 (the weak sliding direction of a closed wall makes error
+    # Measured: 0.0025 against 0.0026 (the weak sliding direction of a closed wall makes error
     # bars of near-identical outlines differ by up to 2×; docs/fitting.md, "Calibrated?").
     assert robust.stderr["lambda_plus"] == pytest.approx(se, rel=0.3)
     assert abs(robust.values["lambda_plus"] - 1.50) < 3 * se
