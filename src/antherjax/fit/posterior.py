@@ -3,10 +3,10 @@ r"""The posterior of a fitted outline's free parameters: [`antherjax.sample_post
 
 **Model.** The case is fixed by the point fit ([`antherjax.fit_outline`][]); the likelihood
 is Gaussian in the signed point-to-wall distances, −½ Σ wᵢ dᵢ²/σ², with every point weighted
-alike by default (`weights="uniform"`: the tracing noise is independent per point, and a
-likelihood with the fit's arc-length weights would make the posterior too narrow where the
-clicks are uneven — the point fit corrects its weighted estimator with a sandwich covariance,
-a posterior cannot). Walls where the forced case has no admissible equilibrium (F < 0,
+alike by default (`weights="uniform"`, as the point fit's default: the tracing noise is
+independent per point; a likelihood with arc-length weights would make the posterior too
+narrow where the clicks are uneven — a weighted point fit corrects its estimator with a
+sandwich covariance, a posterior cannot). Walls where the forced case has no admissible equilibrium (F < 0,
 s_c ∉ (0, 1], the wall crossing the symmetry line, …) have zero likelihood. The wall is the
 fixed-grid one of [`antherjax.fit.likelihood`][] (RK4, Newton from the fit's anchored
 first-order guess, implicit gradients); the exact adaptive likelihood is re-evaluated at
