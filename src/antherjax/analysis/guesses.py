@@ -79,12 +79,12 @@ def swept_guess(branches: ClosedBranches, case: int, lam_plus, lams, us, count):
     1.41-1.67) and 1.2e-5-1.3e-4 (case I, 1.70-2.30) from the root, relative to $1 + |u|$,
     against 1.6e-4-2.3e-3 and 8.4e-5-2.6e-2 for the family's interpolation
     (`stable_case_ii_guess`, `case_i_guess`; `benchmarks/bench_case_program.py`): close enough
-    that Newton's second step is a chord step ([`antherjax.solvers.newton.ForwardNewton`][]). The family's guess
-    is kept where the three solutions span more than twice the family's sample spacing, where
-    the two guesses differ by more than `EXTRAPOLATION_GAP` (a sign the quadratic is not to be
-    trusted), and, in case II, next to the fold, where the stable and unstable solutions meet
-    as $\sqrt{\lambda_f - \lambda_0^+}$ and only the family's guess is built to stay on the
-    stable side.
+    that Newton's second step is a chord step ([`antherjax.solvers.newton.ForwardNewton`][]).
+    The family's guess is kept where the three solutions span more than twice the family's
+    sample spacing, where the two guesses differ by more than `EXTRAPOLATION_GAP` (a sign the
+    quadratic is not to be trusted), and, in case II, next to the fold (`beside_fold`), where
+    the stable and unstable solutions meet as $\sqrt{\lambda_f - \lambda_0^+}$ and only the
+    family's guess is built to stay on the stable side.
     """
     if case == 1:
         family = case_i_guess(branches, lam_plus)

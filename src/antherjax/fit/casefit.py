@@ -157,7 +157,7 @@ def loss_scale(setup: Setup, sigma: float) -> float:
 
 
 def rescaled(fit: CaseFit, prob: Problem, setup: Setup, spec: MisfitSpec,
-              settings: LMSettings) -> CaseFit:
+             settings: LMSettings) -> CaseFit:
     """The winner refitted (warm) with the loss scale of its own distances, when the outline's
     noise estimate put it more than `RESCALE` off, and with the final loss when the cases were
     fitted with a convex start loss (`START_LOSS`); `spec` has the final loss."""
@@ -179,7 +179,7 @@ ORDER_EXCESS = 9.0
 
 
 def as_traced(fit: CaseFit, prob: Problem, setup: Setup, libs, specs, final: MisfitSpec,
-               settings: LMSettings, from_curvature: bool):
+              settings: LMSettings, from_curvature: bool):
     """`fit`, or the same case fitted the way the outline is traced, and a warning.
 
     The fit does not depend on the order of the points, so where the winner's foot points run
@@ -188,7 +188,8 @@ def as_traced(fit: CaseFit, prob: Problem, setup: Setup, libs, specs, final: Mis
     describes as well read backwards, with the curvature's sign and hence λ0⁺ − λ0⁻ reversed
     (λ0⁺ ≈ 0.75 for 1.25 on the lily). So the case is refitted from placements that keep the
     traced order; where that fits about as well (excess under `ORDER_EXCESS`) the traced
-    order (the convention: base → tip) decides, and a warning gives the other reading's λ0⁺.
+    order (the convention: base → tip) decides, and a warning gives the other reading's
+    values. Returns `(fit, warning or None)`.
     """
     n = prob.n
     if n < 3 or spearman(np.arange(n), fit.run.foot[:n]) >= -0.5:
@@ -210,11 +211,13 @@ def as_traced(fit: CaseFit, prob: Problem, setup: Setup, libs, specs, final: Mis
     excess = (float(alt.run.r @ alt.run.r) - float(fit.run.r @ fit.run.r)) / s**2
     if excess >= ORDER_EXCESS:
         return fit, None
+
     def values(f):
         return ", ".join(f"{name} = {float(v):.4g}" for name, v in
                          zip(setup.free.names, setup.free.natural(f.run.z)))
 
     return alt, (f"the outline's shape does not tell its base from its tip: read the other way "
-                 f"round it fits about as well (its misfit differs by {excess:+.1f} noise variances, "
-                 f"under {ORDER_EXCESS:g}) with {values(fit)} instead of {values(alt)}; the fit keeps "
-                 "the order of the file (first point at the base): check which end is the base")
+                 f"round it fits about as well (its misfit differs by {excess:+.1f} noise "
+                 f"variances, under {ORDER_EXCESS:g}) with {values(fit)} instead of "
+                 f"{values(alt)}; the fit keeps the order of the file (first point at the "
+                 "base): check which end is the base")

@@ -178,7 +178,8 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
     if outl.size:
         named = (f"{outl.size} of {n} points are outliers (more than {OUTLIER_K:g} robust "
                  f"scales, {OUTLIER_K * max(scale, floor):.3g} um, off the wall): points "
-                 f"{', '.join(str(int(i)) for i in outl[:12])}" + (" ..." if outl.size > 12 else ""))
+                 f"{', '.join(str(int(i)) for i in outl[:12])}"
+                 + (" ..." if outl.size > 12 else ""))
         if robust:
             warnings.append(named + "; mis-clicks? they are down-weighted by the robust loss")
         else:

@@ -112,8 +112,9 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
     k, n = free.size, prob.n
     vals = [float(v) for v in free.natural(z)]
     scale, loss = float(best.args.scale), setup.loss
-    # The sandwich of the M-estimator: the plain distances' Jacobian, ψ(d) as the residual,
-    # the robust cost's observed information (Gauss–Newton of r̃ where that is not usable).
+    # The sandwich of the M-estimator: the robust cost's observed information as the bread
+    # (Gauss–Newton of r̃ where that is not usable), the points' own Hessians as the meat
+    # (the first-order meat from the plain distances' Jacobian and ψ(d) where they are not).
     d = np.where(prob.sw > 0, run.d, 0.0)
     jac_d = run.jac / slope(d, scale, loss)[:, None]
     info = meat = None
@@ -133,7 +134,7 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
         text = (f"the outline covers {covered:.0%} of the wall: a closed (case "
                 f"{CASE_NAMES[case]}) wall traced in part can slide along the part that is "
                 "missing, which biases lambda_plus by up to about one error bar (recovery "
-                "study, walls traced from s = 0.3: 85-100 % coverage of nominal 95 % intervals)")
+                "study, walls traced from s = 0.3: 80-90 % coverage of nominal 95 % intervals)")
         report = eqx.tree_at(lambda rep: rep.notes, report, report.notes + (text,))
         warnings.append(text)
     p_fit = free.set(best.start.p, z)
@@ -244,7 +245,7 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
     final = specs[best[0].case]._replace(loss=setup.loss)
     fit = rescaled(best[0], prob, setup, final, settings)
     fit, order_note = as_traced(fit, prob, setup, libs, specs, final, settings,
-                                 "lambda_plus" in setup.free.names and lam_given is None)
+                                "lambda_plus" in setup.free.names and lam_given is None)
     fits[fit.case] = fit
     for case, f in fits.items():
         verdict = judge(f, prob)
