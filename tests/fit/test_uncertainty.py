@@ -14,6 +14,17 @@ from antherjax.solvers.numerics import DEFAULT
 L0 = 2000.0
 
 
+def _case_ii_fit(out, params, weights):
+    """The forced case II fit of `out` as `fit_outline` runs it (library start, LM), and its
+    misfit spec."""
+    setup = make_setup(L0, params, ("lambda_plus",), ("II",), None, DEFAULT)
+    prob = prepare(out, L0, False, weights, padded_size(len(out.xy)))
+    specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
+    lib = build_library(params, setup.tr, None, specs[2].wall)
+    start = best_starts(prob, {2: lib}, params, setup.tr, specs[3].wall, from_curvature=False)[2]
+    return fit_case(start, prob, setup, specs[2], LMSettings(60, 1e-5)), specs[2]
+
+
 def test_observed_information_is_gauss_newton_at_zero_residual(lily, lily_transitions):
     # With no noise the residuals vanish at the fit, so ½∇²S = JᵀJ + Σ r ∇²r reduces to JᵀJ:
     # a check of the finite-difference Hessian against an exact identity. The outline stops
@@ -21,15 +32,10 @@ def test_observed_information_is_gauss_newton_at_zero_residual(lily, lily_transi
     # vertex, whose Hessian (I − nnᵀ)/r makes r∇²r finite however small r is.
     out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, rotation=0.9, coverage=(0.02, 0.98),
                                   transitions=lily_transitions)
-    setup = make_setup(L0, lily, ("lambda_plus",), ("II",), None, DEFAULT)
-    prob = prepare(out, L0, False, "arclength", padded_size(50))
-    specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
-    lib = build_library(lily, setup.tr, None, specs[2].wall)
-    start = best_starts(prob, {2: lib}, lily, setup.tr, specs[3].wall, from_curvature=False)[2]
-    fit = fit_case(start, prob, setup, specs[2], LMSettings(60, 1e-5))
+    fit, spec = _case_ii_fit(out, lily, "arclength")
     z, r, jac = fit.run.z, fit.run.r, fit.run.jac
     assert np.sqrt(np.mean(r**2)) < 0.05  # µm: at the noiseless optimum
-    info = observed_information(z, fit.args, specs[2])
+    info = observed_information(z, fit.args, spec)
     gn = jac.T @ jac
     assert np.abs(info - gn).max() < 1e-5 * np.abs(gn).max()
 
@@ -85,21 +91,16 @@ def test_score_covariance_is_sigma2_times_the_information_for_least_squares():
 def test_least_squares_error_bars_with_uniform_weights_are_sigma2_over_the_information(
         lily, lily_transitions):
     # The wiring of fit_outline's sandwich: least squares, uniform weights, so H⁻¹BH⁻¹ must be
-    # σ̂² H⁻¹ with H the observed information of the same fit (all points' Hessians positive
-    # semi-definite at a good fit, so the clipping does not act) — recomputed here from the
-    # fitted placement, the residuals and the compiled Jacobian.
+    # σ̂² H⁻¹ with H the observed information of the same fit (positive definite at a good fit,
+    # so the clipping does not act) — recomputed here from the fitted placement, the residuals
+    # and the compiled Jacobian.
     out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, noise_um=3.0, rotation=0.4, uneven=1.0,
                                   seed=3, transitions=lily_transitions)
     res = aj.fit_outline(out, L0, lily, loss="linear", weights="uniform", cases=("II",),
                          check_stability=False)
-    setup = make_setup(L0, lily, ("lambda_plus",), ("II",), None, DEFAULT)
-    prob = prepare(out, L0, False, "uniform", padded_size(50))
-    specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
-    lib = build_library(lily, setup.tr, None, specs[2].wall)
-    start = best_starts(prob, {2: lib}, lily, setup.tr, specs[3].wall, from_curvature=False)[2]
-    fit = fit_case(start, prob, setup, specs[2], LMSettings(60, 1e-5))
+    fit, spec = _case_ii_fit(out, lily, "uniform")
     assert fit.run.z[0] == pytest.approx(np.log(res.values["lambda_plus"]), abs=1e-6)
-    info = observed_information(fit.run.z, fit.args, specs[2])
+    info = observed_information(fit.run.z, fit.args, spec)
     sigma2 = np.sum(fit.run.d[:50] ** 2) / (50 - 4)
     var_log = sigma2 * np.linalg.inv(info)[0, 0]
     se = res.values["lambda_plus"] * np.sqrt(var_log)
