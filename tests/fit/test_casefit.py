@@ -44,3 +44,20 @@ def test_an_open_arc_traced_in_part_keeps_the_order_of_the_file(lily, lily_trans
     back = aj.fit_outline(aj.Outline(out.xy[::-1]), L0, lily, cases=CASES, check_stability=False)
     assert back.values["lambda_plus"] == pytest.approx(0.75, abs=0.01)
     assert any("base from its tip" in w for w in back.warnings)
+
+
+def test_a_closed_wall_traced_in_part_is_not_read_as_a_reversed_open_arc(lily, lily_transitions):
+    # The curled part of a closed wall (s = 0.3 to the tip) with 10 µm of noise fits about as
+    # well as an open arc read backwards. This outline (replicate 0 of the recovery study's
+    # 10 µm partial row; 6 of its 20 went this way) came out case III, λ0⁺ = 0.47 for 1.6,
+    # "traced tip → base". The case II fit that runs the way the file is traced now wins.
+    out, _ = aj.synthetic_outline(lily, 1.6, L0, n=50, noise_um=10.0, coverage=(0.3, 1.0),
+                                  rotation=-0.9485462723207148,
+                                  translation_um=(408.5846226217592, -380.4264470990151),
+                                  uneven=1.0, seed=183138154, transitions=lily_transitions)
+    res = aj.fit_outline(out, L0, lily, cases=CASES, check_stability=False)
+    assert res.case == "II"
+    assert res.values["lambda_plus"] == pytest.approx(1.6, abs=3 * res.stderr["lambda_plus"])
+    assert not any("tip to the base" in w for w in res.warnings)
+    (note,) = [w for w in res.warnings if "base from its tip" in w]
+    assert "case III" in note

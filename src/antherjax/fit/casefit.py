@@ -22,7 +22,7 @@ import numpy as np
 
 from ..analysis.transitions import transitions
 from ..errors import ConvergenceError, ParameterError
-from ..model.constants import CASE_CODES
+from ..model.constants import CASE_CODES, CASE_NAMES
 from ..model.params import AntherParams
 from ..solvers import shooting
 from ..solvers.numerics import Numerics
@@ -178,46 +178,56 @@ def rescaled(fit: CaseFit, prob: Problem, setup: Setup, spec: MisfitSpec,
 ORDER_EXCESS = 9.0
 
 
-def as_traced(fit: CaseFit, prob: Problem, setup: Setup, libs, specs, final: MisfitSpec,
+def as_traced(fit: CaseFit, fits: dict, prob: Problem, setup: Setup, libs, specs,
               settings: LMSettings, from_curvature: bool):
-    """`fit`, or the same case fitted the way the outline is traced, and a warning.
+    """`fit`, or a fit that runs the way the outline is traced, and a warning.
 
     The fit does not depend on the order of the points, so where the winner's foot points run
     tip → base the outline may have been traced the wrong way round — or its shape may not
     tell its ends apart: an open wall traced in part is a circular arc, which the model
     describes as well read backwards, with the curvature's sign and hence λ0⁺ − λ0⁻ reversed
-    (λ0⁺ ≈ 0.75 for 1.25 on the lily). So the case is refitted from placements that keep the
-    traced order; where that fits about as well (excess under `ORDER_EXCESS`) the traced
-    order (the convention: base → tip) decides, and a warning gives the other reading's
-    values. Returns `(fit, warning or None)`.
+    (λ0⁺ ≈ 0.75 for 1.25 on the lily); and a closed wall traced in part, with 10 µm of noise,
+    can fit as well as such a reversed arc. So the winner's case is refitted from placements
+    that keep the traced order, and the other cases' fits (`fits`, case → `CaseFit`) that
+    already run that way are refitted with the final loss; the best of these that fits about
+    as well (excess under `ORDER_EXCESS`) wins — the traced order (the convention: base → tip)
+    decides — and a warning gives the other reading's case and values. Returns
+    `(fit, warning or None)`.
     """
     n = prob.n
-    if n < 3 or spearman(np.arange(n), fit.run.foot[:n]) >= -0.5:
+    order = np.arange(n)
+    if n < 3 or spearman(order, fit.run.foot[:n]) >= -0.5:
         return fit, None
+    tries = [f for case, f in fits.items()
+             if case != fit.case and f.run.last_ok and spearman(order, f.run.foot[:n]) > 0.5]
     starts = best_starts(prob, {fit.case: libs.get(fit.case)}, setup.params, setup.tr,
                          specs[3].wall, from_curvature=from_curvature and fit.case == 3,
                          as_traced=True)
-    if fit.case not in starts:
-        return fit, None
-    alt = fit_case(starts[fit.case], prob, setup, specs[fit.case], settings,
-                   float(fit.args.scale))
-    # The final loss at the winner's scale, so that the two misfits compare.
-    args = alt.args._replace(scale=fit.args.scale)
-    run = run_lm(alt.run.z, args, final, settings)
-    alt = alt._replace(run=run, steps=alt.steps + run.steps, args=args)
-    if not (judge(alt, prob).ok and spearman(np.arange(n), alt.run.foot[:n]) > 0.5):
-        return fit, None
+    if fit.case in starts:
+        tries.append(fit_case(starts[fit.case], prob, setup, specs[fit.case], settings,
+                              float(fit.args.scale)))
     s = max(robust_scale(fit.run.d[:n]), FLOOR_REL * setup.L0_um)
-    excess = (float(alt.run.r @ alt.run.r) - float(fit.run.r @ fit.run.r)) / s**2
-    if excess >= ORDER_EXCESS:
+    best, best_excess = None, ORDER_EXCESS
+    for alt in tries:
+        # The final loss at the winner's scale, so that the misfits compare.
+        args = alt.args._replace(scale=fit.args.scale)
+        run = run_lm(alt.run.z, args, specs[alt.case]._replace(loss=setup.loss), settings)
+        alt = alt._replace(run=run, steps=alt.steps + run.steps, args=args)
+        if not (judge(alt, prob).ok and spearman(order, alt.run.foot[:n]) > 0.5):
+            continue
+        excess = (float(alt.run.r @ alt.run.r) - float(fit.run.r @ fit.run.r)) / s**2
+        if excess < best_excess:
+            best, best_excess = alt, excess
+    if best is None:
         return fit, None
 
-    def values(f):
-        return ", ".join(f"{name} = {float(v):.4g}" for name, v in
-                         zip(setup.free.names, setup.free.natural(f.run.z)))
+    def reading(f):
+        return f"case {CASE_NAMES[f.case]}, " + ", ".join(
+            f"{name} = {float(v):.4g}" for name, v in
+            zip(setup.free.names, setup.free.natural(f.run.z)))
 
-    return alt, (f"the outline's shape does not tell its base from its tip: read the other way "
-                 f"round it fits about as well (its misfit differs by {excess:+.1f} noise "
-                 f"variances, under {ORDER_EXCESS:g}) with {values(fit)} instead of "
-                 f"{values(alt)}; the fit keeps the order of the file (first point at the "
-                 "base): check which end is the base")
+    return best, (f"the outline's shape does not tell its base from its tip: read the other way "
+                  f"round it fits about as well (its misfit differs by {best_excess:+.1f} noise "
+                  f"variances, under {ORDER_EXCESS:g}) as {reading(fit)} instead of "
+                  f"{reading(best)}; the fit keeps the order of the file (first point at the "
+                  "base): check which end is the base")

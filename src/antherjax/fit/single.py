@@ -242,10 +242,11 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
     if best is None:
         raise ConvergenceError("no case could be started for this outline "
                                "(no start equilibrium at the start parameters)")
-    final = specs[best[0].case]._replace(loss=setup.loss)
-    fit = rescaled(best[0], prob, setup, final, settings)
-    fit, order_note = as_traced(fit, prob, setup, libs, specs, final, settings,
+    fit = rescaled(best[0], prob, setup, specs[best[0].case]._replace(loss=setup.loss),
+                   settings)
+    fit, order_note = as_traced(fit, fits, prob, setup, libs, specs, settings,
                                 "lambda_plus" in setup.free.names and lam_given is None)
+    final = specs[fit.case]._replace(loss=setup.loss)
     fits[fit.case] = fit
     for case, f in fits.items():
         verdict = judge(f, prob)
