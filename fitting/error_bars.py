@@ -26,7 +26,7 @@ from antherjax.fit.library import best_starts, build_library
 from antherjax.fit.lm import LMSettings
 from antherjax.fit.casefit import case_specs, fit_case, make_setup
 from antherjax.fit.misfit import padded_size, prepare
-from antherjax.fit.uncertainty import error_bars, point_hessians, score_covariance
+from antherjax.fit.uncertainty import error_bars, point_hessians, sandwich_parts
 from antherjax.solvers.numerics import DEFAULT
 from report import spread_uncertainty, write_markdown
 
@@ -50,13 +50,11 @@ def one_fit(out, params, weights, L0):
     fit = fit_case(start, prob, setup, specs[2], LMSettings(60, 1e-5))
     run = fit.run
     lam = float(setup.free.natural(run.z)[0])
-    hess = point_hessians(run.z, fit.args, specs[2])
     n = prob.n
-    d = run.d[:n]
-    meat = score_covariance(hess[:n], prob.sw[:n] ** 2, d, np.ones(n), run.jac.shape[1])
+    info, meat = sandwich_parts(point_hessians(run.z, fit.args, specs[2]), prob.sw[:n],
+                                run.d[:n], 1.0, "linear", run.jac.shape[1])
     se = {}
-    for label, h, b in (("point", hess.sum(0), meat), ("first", hess.sum(0), None),
-                        ("JtJ", None, None)):
+    for label, h, b in (("point", info, meat), ("first", info, None), ("JtJ", None, None)):
         bars = error_bars(run.jac, setup.free.names, [lam], setup.free.log, prob.sw, run.r,
                           prob.n, 1e-4, information=h, meat=b)
         se[label] = float(bars.stderr[0])

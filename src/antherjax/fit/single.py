@@ -56,11 +56,11 @@ from .geometry import from_model_frame, rotate
 from .library import best_starts, build_library
 from .lm import LMSettings, converged, run_lm
 from .misfit import (
-    Problem, curvature, influence, outline_points, padded_size, prepare, slope,
+    Problem, influence, outline_points, padded_size, prepare, slope,
 )
 from .outline import check_length, length_from, lengths_from
 from .results import FitResult
-from .uncertainty import error_bars, point_hessians, score_covariance
+from .uncertainty import error_bars, point_hessians, sandwich_parts
 
 #: Below this fraction of the wall covered by the outline, a fit counts as partial.
 PARTIAL = 0.9
@@ -105,7 +105,7 @@ def check_stable(params, lam, case, state: CaseState, numerics) -> bool:
 
 
 def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, mirror,
-            ident_tol, check_stability, numerics, information, notes=()) -> FitResult:
+            ident_tol, check_stability, numerics, hessians, notes=()) -> FitResult:
     run, case, free = best.run, best.case, setup.free
     z, state = run.z, run.state
     ok, why = verdict.ok, verdict.note
@@ -117,12 +117,7 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
     # (the first-order meat from the plain distances' Jacobian and ψ(d) where they are not).
     d = np.where(prob.sw > 0, run.d, 0.0)
     jac_d = run.jac / slope(d, scale, loss)[:, None]
-    info = meat = None
-    if information is not None:  # the per-point Hessians (`point_hessians`)
-        info = information.sum(0)
-        meat = score_covariance(information[:n], prob.sw[:n] ** 2,
-                                influence(d[:n], scale, loss), curvature(d[:n], scale, loss),
-                                run.jac.shape[1])
+    info, meat = sandwich_parts(hessians, prob.sw[:n], d[:n], scale, loss, run.jac.shape[1])
     cov, se, report = error_bars(jac_d, free.names, vals, free.log, prob.sw,
                                  prob.sw * influence(d, scale, loss), n, ident_tol,
                                  information=info, gauss_newton=run.jac.T @ run.jac, meat=meat)
@@ -259,9 +254,9 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
         if case == fit.case:
             best = (f, verdict)
     fit, verdict = best
-    info = point_hessians(fit.run.z, fit.args, final)
+    hessians = point_hessians(fit.run.z, fit.args, final)
     return _finish(outline, prob, fit, verdict, [entries[c] for c in setup.case_codes], setup,
-                   mirror, ident_tol, check_stability, numerics, info,
+                   mirror, ident_tol, check_stability, numerics, hessians,
                    notes=(order_note,) if order_note else ())
 
 

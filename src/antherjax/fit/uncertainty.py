@@ -22,7 +22,7 @@ slides the points along the wall, $H$ is fixed by the residuals' second-order te
 beyond an end of the wall is at a Euclidean distance from it, so its tangential offset
 counts too), and the first-order meat leaves that part of each point's noise out. With a
 redescending loss that made the error bars 0.6–0.7× the Monte Carlo spread of crowded whole
-walls (`fitting/calibration.py`; 0.9–1.0× with this meat). Then mapped to natural units
+walls (`fitting/calibration.py`; 0.8–0.9× with this meat). Then mapped to natural units
 (log-scale parameters by the delta method).
 
 **Identifiability.** The singular values of the column-normalised $J$: a direction with a
@@ -39,31 +39,29 @@ from typing import NamedTuple
 import numpy as np
 
 from .free import PLACEMENT
-from .misfit import MisfitSpec, ResidualArgs, jacobian
+from .misfit import MisfitSpec, ResidualArgs, curvature, influence, jacobian
 from .results import Identifiability
 
 
-def point_hessians(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5, mask=None):
+def point_hessians(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5):
     r"""Each residual's Hessian $\nabla^2(\tfrac12\tilde r_i^2) = w_i\nabla^2\rho(d_i)$ at z, an
     array (rows, p, p), by central differences of the per-point gradients
     $\tilde r_i\nabla\tilde r_i$ (2 p calls of the compiled residual Jacobian, no further
     compilation). Their sum is the [observed information][antherjax.fit.uncertainty.observed_information];
-    each one, the sandwich's meat ([`score_covariance`][antherjax.fit.uncertainty.score_covariance]).
-    `mask`: rows where it is false are zero."""
+    each one, the sandwich's meat ([`score_covariance`][antherjax.fit.uncertainty.score_covariance])."""
     z = np.asarray(z, dtype=float)
     h = rel_step * (1.0 + np.abs(z))
-    keep = 1.0 if mask is None else np.asarray(mask, dtype=float)
 
     def grads(zz):
         jac, res = jacobian(np.asarray(zz, float), args, spec)
-        return np.asarray(jac) * (np.asarray(res.r) * keep)[:, None]
+        return np.asarray(jac) * np.asarray(res.r)[:, None]
 
     cols = np.stack([(grads(z + e) - grads(z - e)) / (2.0 * h[i])
                      for i, e in enumerate(np.diag(h))], axis=2)
     return 0.5 * (cols + np.swapaxes(cols, 1, 2))
 
 
-def observed_information(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5, mask=None):
+def observed_information(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5):
     r"""Observed information $\tfrac12\nabla^2 S = J^\top J + \sum_i r_i \nabla^2 r_i$ at z (the
     sum of [`point_hessians`][antherjax.fit.uncertainty.point_hessians]).
 
@@ -72,10 +70,9 @@ def observed_information(z, args: ResidualArgs, spec: MisfitSpec, rel_step=1e-5,
     near the base, for instance) the two nearly cancel in $J^\top J$, and the residuals'
     curvature — a point sliding a distance t along a wall of curvature κ moves κt²/2 off it —
     is what fixes the combination; error bars from $J^\top J$ alone came out 2.4× too wide
-    (median) and up to 18× on such outlines (`fitting/error_bars.py`). `mask`: only the
-    residuals where it is true enter the gradient.
+    (median) and up to 18× on such outlines (`fitting/error_bars.py`).
     """
-    return point_hessians(z, args, spec, rel_step, mask).sum(0)
+    return point_hessians(z, args, spec, rel_step).sum(0)
 
 
 def score_covariance(hessians, w, psi, dpsi, n_params):
@@ -93,6 +90,17 @@ def score_covariance(hessians, w, psi, dpsi, n_params):
     total = np.einsum("n,nij->ij", np.asarray(w, dtype=float), np.asarray(hessians))
     lam, vec = np.linalg.eigh(0.5 * (total + total.T))
     return kappa * (vec * np.maximum(lam, 0.0)) @ vec.T
+
+
+def sandwich_parts(hessians, sw, d, scale, loss: str, n_params):
+    """The bread (observed information) and the meat (`score_covariance`, or `None`) of a fit,
+    from its `point_hessians` (padding rows are zero), the square-root weights `sw` and the
+    distances `d` (µm) of its real points, and its loss (`scale`, `loss`): what `error_bars`
+    takes as `information` and `meat`."""
+    n = len(d)
+    meat = score_covariance(hessians[:n], np.asarray(sw) ** 2, influence(d, scale, loss),
+                            curvature(d, scale, loss), n_params)
+    return hessians.sum(0), meat
 
 
 #: The combination the outline's shape fixes, for pairs of parameters it cannot separate:
