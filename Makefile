@@ -30,8 +30,8 @@ demo: $(STAMP)
 
 # One pytest worker per core, at most 4 (pytest-xdist; TEST_WORKERS=0 runs in this process),
 # handing out tests as workers free up: the slowest tests are independent compilations of
-# 1-2 minutes. Clean clone, empty cache, this 2-core host, the same day: 25:26 with two
-# workers, 36:47 in one process (27:22-35:51 for one process on other days).
+# 1-2 minutes. Clean clone, empty cache, this 2-core host: 14:27-27:45 with two workers on
+# different runs (the host varies), 36:47 in one process on the day of the 25:26 run.
 TEST_WORKERS ?= auto
 
 test: $(STAMP)
