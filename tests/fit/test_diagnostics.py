@@ -63,6 +63,11 @@ def test_good_outline_is_adequate_and_bad_ones_are_not():
     # Wrong units: the same points ten times larger against the same wall.
     big = diagnose(10 * xy, 10 * d, t / 3.0, x, y, 1000.0, converged=True)
     assert not big.adequate and any("wrong units" in w for w in big.warnings)
+    # Millimetres read as µm: a speck on the wall, whose tiny stretch of wall it matches in
+    # length; only its share of the whole wall (0.1 %) gives it away.
+    speck = 0.5 + t / 3000.0
+    small = diagnose(xy / 1000, d / 1000, speck, x, y, 1000.0, converged=True)
+    assert not small.adequate and any("of the 1200 um wall" in w for w in small.warnings)
     # A systematic misfit: the residuals follow a smooth bump.
     bump = 12.0 * np.sin(2 * t) + d
     sys_ = diagnose(xy, bump, t / 3.0, x, y, 1000.0, converged=True)

@@ -137,6 +137,10 @@ def test_tip_to_base_wrong_units_and_point_clouds(lily, wall_150):
     wrong_units = aj.fit_outline(aj.Outline(good.xy * 10), L0, lily, cases=CASES)
     assert wrong_units.adequate is False
     assert any("wrong units" in w for w in wrong_units.warnings)
+    # Millimetres as µm: it fitted a speck of the wall and came out adequate before MIN_SHARE.
+    in_mm = aj.fit_outline(aj.Outline(good.xy / 1000), L0, lily, cases=CASES)
+    assert in_mm.adequate is False
+    assert any("wrong units" in w and "% of the" in w for w in in_mm.warnings)
     cloud = aj.Outline(np.random.default_rng(2).uniform(0, 1000, (80, 2)))
     res = aj.fit_outline(cloud, L0, lily, cases=CASES)
     assert res.adequate is False and any("smooth curve" in w for w in res.warnings)

@@ -19,7 +19,9 @@ to the fitted wall and their foot points s ∈ [0, 1] on it:
 - **Length**: the traced length (inliers, thinned and noise-corrected:
   [`traced_length`][antherjax.fit.diagnostics.traced_length]) against the fitted wall's length
   λ·L0* between the first and the last foot point; a ratio outside `LENGTH_RANGE` means wrong
-  units or a wrong L0*.
+  units or a wrong L0*. And the traced length against the whole wall's: under `MIN_SHARE` of
+  it (an outline in mm against an L0* in µm is a speck on the wall, which fits any small
+  stretch of it) nothing about the wall is determined.
 - **Runs** (Wald–Wolfowitz) of same-signed residuals along the wall (inliers, ordered by s):
   z < −`RUNS_Z` (far fewer runs than random signs give) with s above the floor is a systematic
   misfit.
@@ -55,6 +57,8 @@ FLOOR_REL = 1e-4
 ROUGH_REL = 0.05
 #: Plausible range of traced length / fitted wall length over the traced stretch.
 LENGTH_RANGE = (0.8, 1.25)
+#: Smallest traced length, as a share of the whole fitted wall's length λ·L0*.
+MIN_SHARE = 0.05
 #: Runs test: a z-score below −RUNS_Z is a systematic misfit.
 RUNS_Z = 3.0
 #: Largest share of outliers for an adequate fit.
@@ -215,6 +219,11 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
         bad.append(f"{hint}: traced length {traced:.4g} um against {wall_len:.4g} um of the "
                    f"fitted wall (lambda x L0 over the traced stretch; ratio {ratio:.2f}, "
                    f"expected {lo:g}-{hi:g}): wrong units or a wrong L0?")
+    whole = wall_length_between(x, y, L0_um, 0.0, 1.0)
+    if whole > 0 and traced < MIN_SHARE * whole:
+        bad.append(f"the outline is {traced:.3g} um long, {traced / whole:.1%} of the "
+                   f"{whole:.4g} um wall it is fitted to (under {MIN_SHARE:.0%}): wrong units "
+                   "(mm or pixels read as um?) or a wrong L0?")
     rev = inl.size >= 3 and spearman(inl, foot[inl]) < -0.5
     if rev:
         warnings.append("the outline runs from the tip to the base (the convention is base to "
