@@ -51,3 +51,17 @@ def test_outliers_are_drawn_in_another_colour(noiseless_fit):
     assert len(data[0].get_xdata()) == res.n_points - 2
     assert any(line.get_label() == "outlier" for line in rax.lines)
     plt.close("all")
+
+
+def test_plot_to_a_file_name_writes_the_figure(noiseless_fit, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = tmp_path / "fit.png"
+    ax = noiseless_fit.plot(str(path))
+    assert path.stat().st_size > 1000 and len(ax.figure.axes) == 2
+    ax2 = noiseless_fit.plot(tmp_path / "fit2.png")  # a Path works too
+    assert (tmp_path / "fit2.png").exists() and ax2 is not ax
+    plt.close("all")

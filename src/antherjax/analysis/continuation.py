@@ -170,10 +170,13 @@ class BifurcationDiagram(eqx.Module):
         return segs
 
     def plot(self, ax=None, **kwargs):
-        """Fig. 2b: y at the symmetry line against λ0⁺; returns the Axes."""
+        """Fig. 2b: y at the symmetry line against λ0⁺; returns the Axes. A file name in
+        place of `ax` draws on a new figure and writes it there."""
+        from ..plots.target import axes_and_path, write
         from ..plots.walls import plot_bifurcation
 
-        return plot_bifurcation(self, ax=ax, **kwargs)
+        ax, path = axes_and_path(ax)
+        return write(plot_bifurcation(self, ax=ax, **kwargs), path)
 
     def __repr__(self) -> str:
         sizes = ", ".join(f"{k}: {len(b)}" for k, b in self.branches.items())

@@ -108,10 +108,13 @@ class Equilibrium(eqx.Module):
         return _shape(self, n)
 
     def plot(self, ax=None, *, mirror: bool = True, **kwargs):
-        """Draw the wall (and its mirror image, the other locule); returns the Axes."""
+        """Draw the wall (and its mirror image, the other locule); returns the Axes. A file
+        name in place of `ax` draws on a new figure and writes it there."""
+        from ..plots.target import axes_and_path, write
         from ..plots.walls import plot_equilibrium
 
-        return plot_equilibrium(self, ax=ax, mirror=mirror, **kwargs)
+        ax, path = axes_and_path(ax)
+        return write(plot_equilibrium(self, ax=ax, mirror=mirror, **kwargs), path)
 
     def to_dict(self, n: int = 101) -> dict:
         shape = self.shape(n)

@@ -328,9 +328,13 @@ class PhaseDiagram(NamedTuple):
 
     def plot(self, ax=None, **kwargs):
         """The map of verdicts ([`antherjax.plots.phase.plot_phase_diagram`][]); returns the
-        matplotlib Figure."""
+        matplotlib Figure. A file name in place of `ax` writes the figure there too."""
         from ..plots.phase import plot_phase_diagram
+        from ..plots.target import axes_and_path
 
+        ax, path = axes_and_path(ax)
+        if path is not None:
+            kwargs.setdefault("out", path)
         return plot_phase_diagram(self, ax=ax, **kwargs)
 
 

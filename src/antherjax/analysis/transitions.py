@@ -70,10 +70,13 @@ class Transitions(eqx.Module):
 
     def plot(self, ax=None):
         """Mark the transitions on a λ0⁺ axis (vertical lines, labelled;
-        [`antherjax.plots.walls.plot_transitions`][]); returns the Axes."""
+        [`antherjax.plots.walls.plot_transitions`][]); returns the Axes. A file name in
+        place of `ax` draws on a new figure and writes it there."""
+        from ..plots.target import axes_and_path, write
         from ..plots.walls import plot_transitions
 
-        return plot_transitions(self, ax=ax)
+        ax, path = axes_and_path(ax)
+        return write(plot_transitions(self, ax=ax), path)
 
     def __repr__(self) -> str:
         try:

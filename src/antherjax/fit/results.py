@@ -142,11 +142,14 @@ class FitResult(eqx.Module):
     def plot(self, ax=None, *, title: str | None = None, residual_ax=None):
         """Data over the fitted wall (base and tip marked, outliers in another colour), its
         mirror image and the symmetry line (µm), and a panel of the residuals along the wall;
-        with `ax` given, the residuals go to `residual_ax` (or are left out). Returns the
-        wall's Axes."""
+        with `ax` given, the residuals go to `residual_ax` (or are left out); with a file name
+        instead (`res.plot("fit.png")`), the figure is also written there. Returns the wall's
+        Axes."""
         from ..plots.fit import plot_fit
+        from ..plots.target import axes_and_path, write
 
-        return plot_fit(self, ax=ax, title=title, residual_ax=residual_ax)
+        ax, path = axes_and_path(ax)
+        return write(plot_fit(self, ax=ax, title=title, residual_ax=residual_ax), path)
 
     def __repr__(self) -> str:
         lines = [f"FitResult(case {self.case}, rms {self.rms_um:.3g} um, "
