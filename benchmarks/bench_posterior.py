@@ -7,7 +7,9 @@ For each outline (default: the demo walls of data/demo), in one process:
 - `aj.sample_posterior(..., draws, chains)` (its own point fit included): first call and warm;
 - the ratio warm posterior / warm point fit (target <= 20 for 1000 draws x 2 chains of
   (lambda_plus, phi)), R-hat, ESS, divergences, and the posterior next to the point fit's
-  Laplace error bars.
+  Laplace error bars;
+- the kernel under it: one log-density value and gradient of `chains` chains at the point
+  fit (warm, best of 5 x 200 calls; an internal figure, reported beside the public call's).
 
 Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
        [--draws 1000] [--chains 2] [--repeats 2]
@@ -18,7 +20,15 @@ import glob
 import os
 import warnings
 
+import time
+
+import jax
+import numpy as np
+
 import antherjax as aj
+from antherjax.fit.free import FreeMap
+from antherjax.fit.likelihood import make_log_density
+from antherjax.fit.posterior import parse_priors, posterior_setup
 from timing import first_and_best as best_of
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -68,6 +78,24 @@ def main():
                       f"point fit {fit_r:+.3f}")
         for note in post.warnings:
             print(f"  warning: {note}")
+        print(f"  one log-density gradient of {args.chains} chains: "
+              f"{gradient_ms(out, args.L0, params, res, free, args.chains):.3f} ms")
+
+
+def gradient_ms(out, L0, params, fit, free, chains):
+    fmap = FreeMap.of(free)
+    s = posterior_setup(out, L0, params, fit, fmap, parse_priors(fmap, None))
+    grad = jax.jit(jax.vmap(make_log_density(s.target, fmap, s.fast)[1]))
+    x = np.tile(s.theta0, (chains, 1))
+    jax.block_until_ready(grad(x))
+    best = np.inf
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(200):
+            r = grad(x)
+        jax.block_until_ready(r)
+        best = min(best, (time.perf_counter() - t) / 200 * 1e3)
+    return best
 
 
 if __name__ == "__main__":

@@ -113,6 +113,19 @@ def _value_and_jac_u(u, p, static):
     return val, jac
 
 
+def _newton_solve(static, u0, p):
+    """`max_newton` Newton steps from `u0`, then the last evaluation with its Jacobians in both
+    u and p (one pass): ((r, path), ((∂_u r, ∂_p r), (∂_u path, ∂_p path)), u)."""
+    def step(u, _):
+        (r, _), (jr, _) = _value_and_jac_u(u, p, static)
+        return u - small_solve(jr, r), None
+
+    u, _ = jax.lax.scan(step, u0, None, length=static[-1].max_newton)
+    jac, val = jax.jacfwd(lambda uu, pp: _twice(shoot_path(uu, pp, static)), argnums=(0, 1),
+                          has_aux=True)(u, p)
+    return val, jac, u
+
+
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
 def newton_root(static, u0, p):
     """The fixed-grid equilibrium from the guess `u0` (not differentiated): `max_newton` Newton
@@ -121,15 +134,11 @@ def newton_root(static, u0, p):
     needs no further integration. **Returns:** (u, path, |δ|_max); the caller accepts the
     solve where |δ| is small. The tangent is the implicit one, u̇ = −(∂_u R)⁻¹ ∂_p R ṗ (as
     [`antherjax.solvers.implicit.implicit_root`][]; its optimistix loop cost ~7 ms a
-    gradient here), linear in ṗ and so transposable."""
-    u0 = jax.lax.stop_gradient(u0)
-
-    def step(u, _):
-        (r, _), (jr, _) = _value_and_jac_u(u, p, static)
-        return u - small_solve(jr, r), None
-
-    u, _ = jax.lax.scan(step, u0, None, length=static[-1].max_newton)
-    (r, path), (jr, jpath) = _value_and_jac_u(u, p, static)
+    gradient here), linear in ṗ and so transposable. Its Jacobians are those of the last
+    Newton evaluation, taken in the same pass as the correction (before it, at a distance
+    |δ| ≲ 10⁻⁶ from the root, so the tangent's relative error is O(|δ|)): a separate pass at
+    the corrected root cost a fifth of every posterior gradient."""
+    (r, path), ((jr, _), (jpath, _)), u = _newton_solve(static, jax.lax.stop_gradient(u0), p)
     delta = -small_solve(jr, r)
     return u + delta, path + jnp.tensordot(jpath, delta, axes=1), jnp.max(jnp.abs(delta))
 
@@ -138,12 +147,13 @@ def newton_root(static, u0, p):
 def _newton_root_jvp(static, primals, tangents):
     u0, p = primals
     _, dp = tangents
-    u, path, delta = newton_root(static, u0, p)
-    (jr_u, jr_p), (jo_u, jo_p) = jax.jacfwd(lambda uu, pp: shoot_path(uu, pp, static),
-                                            argnums=(0, 1))(u, p)
+    (r, path), ((jr_u, jr_p), (jo_u, jo_p)), u = _newton_solve(
+        static, jax.lax.stop_gradient(u0), p)
+    delta = -small_solve(jr_u, r)
+    out = (u + delta, path + jnp.tensordot(jo_u, delta, axes=1), jnp.max(jnp.abs(delta)))
     du = -small_solve(jr_u, jr_p @ dp)
     dpath = jnp.tensordot(jo_u, du, axes=1) + jnp.tensordot(jo_p, dp, axes=1)
-    return (u, path, delta), (du, dpath, jnp.zeros_like(delta))
+    return out, (du, dpath, jnp.zeros_like(out[2]))
 
 
 class Curve(NamedTuple):

@@ -355,6 +355,66 @@ def laplace_cov(theta, target, free, spec):
     return (v / w) @ v.T
 
 
+class Setup(NamedTuple):
+    """What the sampler needs of one outline (see `posterior_setup`)."""
+
+    target: Target
+    theta0: np.ndarray  # the point fit's unconstrained position
+    fast: FastWall
+    exact: WallSpec
+    noise_um: float
+
+
+def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: FreeMap, priors,
+                    weights: str = "uniform", noise_um: float | None = None,
+                    n_steps: int = 16) -> Setup:
+    """The log density's arrays (`Target`), the point fit's position θ₀ on the sampler's
+    scale, the fixed-grid and exact walls of the fit's case, and σ (µm): the point fit's
+    residual scale unless `noise_um` is given. Raises [`antherjax.ParameterError`][] where
+    the point fit lies outside the prior."""
+    case = CASE_CODES[fit.case]
+    xy = np.asarray(outline.xy) if isinstance(outline, Outline) else validate_points(outline)
+    if fit.placement.get("mirror"):
+        xy = xy * np.array([-1.0, 1.0])
+    keep = np.ones(len(xy), bool)
+    outliers = getattr(fit, "outliers", None) or ()
+    keep[list(outliers)] = False  # points a robust point fit flagged stay out of the likelihood
+    centre = xy.mean(0)
+    p_fit, u_fit = fit_anchor(fit, case)
+    z_fit = fit_position(fit, fmap, p_fit, centre, float(L0_um))
+    for name, v in zip(fmap.names, fmap.natural(z_fit)):
+        if not priors[name].low < float(v) < priors[name].high:
+            raise ParameterError(f"the point fit {name} = {float(v):.4g} lies outside its prior "
+                                 f"{priors[name].low:g}:{priors[name].high:g}")
+    n = int(keep.sum())
+    dof = max(n - fmap.size - 3, 1)
+    if weights == "uniform":
+        w = keep.astype(float)
+    else:
+        seg = np.hypot(*np.diff(xy, axis=0).T)
+        w = np.zeros(len(xy))
+        w[:-1] += 0.5 * seg
+        w[1:] += 0.5 * seg
+        w = np.where(keep, w, 0.0)
+    w = w * n / w.sum()
+    exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS)
+    fast = FastWall(case, params.formulation, n_steps)
+    sens = sensitivity(jnp.asarray(p_fit), jnp.asarray(u_fit), exact)
+    anchor = (jnp.asarray(p_fit), jnp.asarray(u_fit), sens)
+    offset, width = prior_map(fmap, priors)
+    data = Data(jnp.asarray((xy - centre) / L0_um), jnp.asarray(w), jnp.asarray(float(L0_um)),
+                jnp.asarray(1.0))
+    if noise_um is None:
+        d2 = -2.0 * float(ll_batch(jnp.asarray(z_fit)[None],
+                                          Target(jnp.asarray(p_fit), anchor, data, offset, width),
+                                          fmap, exact)[0])
+        noise_um = math.sqrt(d2 / dof)
+    data = data._replace(sigma_um=jnp.asarray(float(noise_um)))
+    target = Target(jnp.asarray(p_fit), anchor, data, jnp.asarray(offset), jnp.asarray(width))
+    theta0 = from_z(z_fit, offset, width, fmap.size)
+    return Setup(target, theta0, fast, exact, float(noise_um))
+
+
 def sample_posterior(
     outline,
     L0_um: float,
@@ -424,46 +484,8 @@ def sample_posterior(
     if not fit.converged:
         raise ConvergenceError(f"the point fit did not converge ({fit.message}); "
                                "no posterior without a start")
-    case = CASE_CODES[fit.case]
-    xy = np.asarray(outline.xy) if isinstance(outline, Outline) else validate_points(outline)
-    if fit.placement.get("mirror"):
-        xy = xy * np.array([-1.0, 1.0])
-    keep = np.ones(len(xy), bool)
-    outliers = getattr(fit, "outliers", None) or ()
-    keep[list(outliers)] = False  # points a robust point fit flagged stay out of the likelihood
-    centre = xy.mean(0)
-    p_fit, u_fit = fit_anchor(fit, case)
-    z_fit = fit_position(fit, fmap, p_fit, centre, float(L0_um))
-    for name, v in zip(fmap.names, fmap.natural(z_fit)):
-        if not priors[name].low < float(v) < priors[name].high:
-            raise ParameterError(f"the point fit {name} = {float(v):.4g} lies outside its prior "
-                                 f"{priors[name].low:g}:{priors[name].high:g}")
-    n = int(keep.sum())
-    dof = max(n - fmap.size - 3, 1)
-    if weights == "uniform":
-        w = keep.astype(float)
-    else:
-        seg = np.hypot(*np.diff(xy, axis=0).T)
-        w = np.zeros(len(xy))
-        w[:-1] += 0.5 * seg
-        w[1:] += 0.5 * seg
-        w = np.where(keep, w, 0.0)
-    w = w * n / w.sum()
-    exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS)
-    fast = FastWall(case, params.formulation, n_steps)
-    sens = sensitivity(jnp.asarray(p_fit), jnp.asarray(u_fit), exact)
-    anchor = (jnp.asarray(p_fit), jnp.asarray(u_fit), sens)
-    offset, width = prior_map(fmap, priors)
-    data = Data(jnp.asarray((xy - centre) / L0_um), jnp.asarray(w), jnp.asarray(float(L0_um)),
-                jnp.asarray(1.0))
-    if noise_um is None:
-        d2 = -2.0 * float(ll_batch(jnp.asarray(z_fit)[None],
-                                          Target(jnp.asarray(p_fit), anchor, data, offset, width),
-                                          fmap, exact)[0])
-        noise_um = math.sqrt(d2 / dof)
-    data = data._replace(sigma_um=jnp.asarray(float(noise_um)))
-    target = Target(jnp.asarray(p_fit), anchor, data, jnp.asarray(offset), jnp.asarray(width))
-    theta0 = from_z(z_fit, offset, width, fmap.size)
+    target, theta0, fast, exact, noise_um = posterior_setup(
+        outline, float(L0_um), params, fit, fmap, priors, weights, noise_um, n_steps)
     v0, _ = value_and_grad_batch(jnp.asarray(theta0)[None], target, fmap, fast)
     if not np.isfinite(float(v0[0])):
         raise ConvergenceError("the fixed-case likelihood is not finite at the point fit "

@@ -1,0 +1,45 @@
+"""The posterior's fixed-grid log density (fit.likelihood): its gradient, taken in forward mode
+through the implicit fixed-grid solve, against central finite differences of its value, in
+each case, at the point fit and away from it (where Newton starts from a worse guess)."""
+
+import numpy as np
+import pytest
+
+import antherjax as aj
+from antherjax.fit.free import FreeMap
+from antherjax.fit.likelihood import value_and_grad_batch
+from antherjax.fit.posterior import parse_priors, posterior_setup
+
+L0 = 2000.0
+
+
+@pytest.fixture(scope="module", params=[(1.9, "I"), (1.5, "II"), (1.3, "III")],
+                ids=["I", "II", "III"])
+def setup(request, lily, lily_transitions):
+    lam, case = request.param
+    out, eq = aj.synthetic_outline(lily, lam, L0, n=40, noise_um=2.0, rotation=0.3, seed=5,
+                                   transitions=lily_transitions)
+    assert eq.case == case
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    fit = aj.fit_outline(out, L0, lily, free=fmap.names, cases=(case,))
+    return posterior_setup(out, L0, lily, fit, fmap, parse_priors(fmap, None))
+
+
+@pytest.mark.parametrize("offset", [0.0, 1.0])
+def test_log_density_gradient_matches_finite_differences(setup, offset):
+    s = setup
+    rng = np.random.default_rng(0)
+    # away from the fit by ~1e-2 on the sampler's scale in every coordinate (λ0⁺, Φ,
+    # rotation, tx, ty), a few posterior standard deviations of this outline
+    theta = s.theta0 + offset * 1e-2 * rng.normal(size=s.theta0.shape) * np.array(
+        [1.0, 1.0, 0.1, 0.01, 0.01])
+    v, g = (np.asarray(a)[0] for a in value_and_grad_batch(theta[None], s.target,
+                                                           FreeMap.of(("lambda_plus", "phi")),
+                                                           s.fast))
+    assert np.isfinite(v)
+    h = 1e-6
+    pts = theta[None] + h * np.concatenate([np.eye(len(theta)), -np.eye(len(theta))])
+    vals = np.asarray(value_and_grad_batch(pts, s.target, FreeMap.of(("lambda_plus", "phi")),
+                                           s.fast)[0])
+    fd = (vals[:len(theta)] - vals[len(theta):]) / (2 * h)
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6 * np.max(np.abs(g)))
