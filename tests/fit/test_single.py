@@ -224,3 +224,25 @@ def test_cli_fit_bad_file_one_line(tmp_path, capsys):
     code = main(["fit", str(tmp_path / "missing.csv"), "--L0", "2000"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "not found" in err and "\n" not in err
+
+
+def test_an_open_arc_traced_in_part_says_its_side_is_undetermined(lily, lily_transitions):
+    # An arc traced from s = 0.3 fits as well as the other locule (x -> -x, or y the other way
+    # up, as in image coordinates) with the curvature reversed: λ0⁺ 1.25 and 0.75, same rms.
+    # It used to return whichever side it was given, with no warning.
+    kw = dict(n=50, noise_um=2.0, coverage=(0.3, 1.0), rotation=0.7, seed=2,
+              transitions=lily_transitions)
+    out, _ = aj.synthetic_outline(lily, 1.25, 2000.0, **kw)
+    flipped, _ = aj.synthetic_outline(lily, 1.25, 2000.0, mirror=True, **kw)
+    for data, mirror, value, other in ((out, False, 1.25, 0.75), (flipped, False, 0.75, 1.25),
+                                       (flipped, True, 1.25, 0.75), (out, "auto", 1.25, 0.75)):
+        res = aj.fit_outline(data, 2000.0, lily, mirror=mirror, check_stability=False)
+        assert res.case == "III" and res.adequate
+        assert res.values["lambda_plus"] == pytest.approx(value, abs=0.01)
+        (note,) = [w for w in res.warnings if "which side" in w]
+        assert float(note.split("lambda_plus = ")[1].split()[0]) == pytest.approx(other, abs=0.01)
+    # A whole open wall shows its side (through its base): no such warning.
+    whole, _ = aj.synthetic_outline(lily, 1.25, 2000.0, **{**kw, "coverage": (0.0, 1.0)})
+    res = aj.fit_outline(whole, 2000.0, lily, check_stability=False)
+    assert res.values["lambda_plus"] == pytest.approx(1.25, abs=0.01)
+    assert not any("which side" in w for w in res.warnings)

@@ -32,6 +32,7 @@ library's λ0⁺ (and hence the start values and Newton anchors).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Sequence
@@ -47,8 +48,8 @@ from ..model.constants import CASE_NAMES
 from ..model.params import FIELDS, AntherParams
 from ..solvers.numerics import DEFAULT, Numerics
 from .casefit import (
-    CaseFit, Setup, Verdict, as_traced, case_specs, fit_case, judge, loss_scale, make_setup,
-    misfits, rescaled,
+    ORDER_EXCESS, CaseFit, Setup, Verdict, as_traced, case_specs, fit_case, judge, loss_scale,
+    make_setup, misfits, rescaled,
 )
 from .curve import CaseState
 from .diagnostics import diagnose, outline_noise
@@ -450,6 +451,11 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
                     say=say if single else (lambda msg: None)))
             ok = [r for r in fits if r.converged] or fits
             result = min(ok, key=lambda r: (not r.adequate, r.rms_um))
+            if (result.case == "III" and 3 in here.case_codes and result.foot_s is not None
+                    and float(np.ptp(result.foot_s)) < PARTIAL):
+                result = _other_side(outline, result, fits, mirror, here, libs, specs,
+                                     settings, n_pad, weights, lambda_plus, screen, refine,
+                                     ident_tol, check_stability, numerics)
         except Exception as err:  # noqa: BLE001 - in a batch, one outline's failure is its own
             if errors == "raise" or not isinstance(err, (AntherError, ArithmeticError,
                                                          ValueError, RuntimeError)):
@@ -460,6 +466,60 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
         if not single and (now - last > 1.0 or i + 1 == len(outlines)):
             say(f"fitted {i + 1}/{len(outlines)} outlines in {now - t_start:.1f} s")
             last = now
+
+
+def _other_side(outline, result, fits, mirror, setup, libs, specs, settings, n_pad, weights,
+                lambda_plus, screen, refine, ident_tol, check_stability, numerics) -> FitResult:
+    """`result` (an open wall) with a warning where the outline does not tell which side of
+    the anther its locule lies on.
+
+    An open wall is a circular arc, and an arc's mirror image is the same arc turning the
+    other way. Whole walls are told apart by the base (read as the other locule, a whole wall
+    runs tip → base and `as_traced` refits it to the same values), so only walls covered
+    below `PARTIAL` are checked; an arc traced in part fits as well read
+    as the other locule — mirrored, or with the y axis the other way up as in image
+    coordinates — with the curvature and so λ0⁺ − λ0⁻ reversed (λ0⁺ ≈ 0.75 for 1.25 on the
+    lily, same rms). So the case III fit of the other side is made (or taken from
+    `mirror="auto"`'s pair), and where it fits about as well (misfit within `ORDER_EXCESS`
+    noise variances of the winner's), the side the caller gave wins (with `"auto"`, the
+    file's own, `mirror=False`) and a warning gives the other reading."""
+    side = bool(result.placement.get("mirror"))
+    other = [r for r in fits if r is not result and r.case == "III"
+             and bool(r.placement.get("mirror")) != side]
+    if not other:
+        prob = prepare(outline, setup.L0_um, not side, weights, n_pad)
+        other = [_fit_one(outline, prob, setup._replace(case_codes=(3,)), libs, specs,
+                          settings, lam_given=lambda_plus, screen=screen, refine=refine,
+                          mirror=not side, ident_tol=ident_tol, check_stability=check_stability,
+                          numerics=numerics, say=lambda msg: None)]
+    alt = other[0]
+    if not (alt.converged and alt.adequate and alt.case == "III"):
+        return result
+    n = max(result.n_points, 1)
+    excess = n * (alt.rms_um**2 - result.rms_um**2) / max(result.rms_um, 1e-12) ** 2
+    if excess >= ORDER_EXCESS:
+        return result
+    # A whole wall read as the other locule runs tip -> base and is refitted the right way
+    # round (`as_traced`): the same values, and so no ambiguity to report.
+    if all(abs(alt.values[nm] - result.values[nm]) <= 2.0 * max(
+            result.stderr.get(nm) or 0.0, alt.stderr.get(nm) or 0.0) for nm in result.names):
+        return result
+    if mirror == "auto" and side:  # ambiguous: the file's own side decides
+        result, alt, excess = alt, result, -excess
+    shown = round(excess, 1) + 0.0  # no "-0.0"
+
+    def reading(r):
+        return ", ".join(f"{nm} = {r.values[nm]:.4g}" for nm in r.names)
+
+    keep = "the mirror locule (mirror=True)" if result.placement.get("mirror") else \
+        "the file's side (mirror=False)"
+    text = (f"this open (case III) wall is a circular arc that does not show which side of the "
+            f"anther its locule lies on: read as the other locule (mirrored, or with the y axis "
+            f"the other way up) it fits about as well (its misfit differs by {shown:+.1f} "
+            f"noise variances, under {ORDER_EXCESS:g}) with {reading(alt)} instead of "
+            f"{reading(result)}; the fit keeps {keep}: check which side of the symmetry line "
+            "the locule lies on (--mirror)")
+    return dataclasses.replace(result, warnings=tuple(result.warnings) + (text,))
 
 
 def make_length(setup: Setup, L0_um) -> Setup:
