@@ -44,7 +44,7 @@ def main():
         f"(cases {[c for _, c in outlines]}). Configuration: `{CONFIG}`.",
         "",
     ]
-    saved = None
+    saved = phi_only = None
     for shared in CONFIG["variants"]:
         start = truth.replace(**{k: CONFIG["start"][k] for k in shared})
         start_txt = ", ".join(f"{k} = {CONFIG['start'][k]}" for k in shared)
@@ -78,8 +78,16 @@ def main():
                   + ", ".join(f"{s:.2g}" for s in res.identifiability.singular_values), ""]
         if len(shared) == 2:
             saved = res
+        else:
+            phi_only = res
+    sv = min(phi_only.identifiability.singular_values)
+    se = phi_only.stderr.get("phi")
+    rel = "not identifiable" if se is None else f"{se / phi_only.values['phi']:.0%}"
+    corr = phi_only.identifiability.correlations
+    r = min(abs(corr[0][j]) for j in range(1, len(phi_only.names)))
+    conv = "" if phi_only.converged else "not "
     lines += [
-        "Reading: the outlines do **not** pin Φ down, even shared across four hydrations. With α large the stretch is nearly the free value λ_f, and the wall's shape in every case depends on Φ and λ0⁺ mainly through Φ(λ0⁺ − λ0⁻)/(1 + β); only the arc length λ_f L0* separates them, and point-to-curve distances barely see the length. So with Φ shared, Φ is weakly identified (smallest relative singular value ≈ 3e-4, just above the 1e-4 threshold; stderr ≈ 40 %, Φ correlated at |r| ≈ 1 with every λ0⁺) and the fit stays near its start; with β shared too the report flags the whole set as not identifiable. Consequence for users: a fitted λ0⁺ is conditional on the assumed Φ and β (its error bar is meaningful for fixed Φ, β); to estimate Φ one needs an independent handle on length or hydration (e.g. the base and tip both traced and anchored, or a known λ0⁺ for one outline).",
+        f"Reading: the outlines do **not** pin Φ down, even shared across four hydrations. With α large the stretch is nearly the free value λ_f, and the wall's shape in every case depends on Φ and λ0⁺ mainly through Φ(λ0⁺ − λ0⁻)/(1 + β); only the arc length λ_f L0* separates them, and point-to-curve distances barely see the length. So with Φ shared, Φ is weakly identified (smallest relative singular value {sv:.2g}, against the 1e-4 threshold; stderr {rel}, Φ correlated at |r| ≥ {r:.3f} with every λ0⁺; the fit did {conv}converge from its start); with β shared too the report flags the whole set as not identifiable. Consequence for users: a fitted λ0⁺ is conditional on the assumed Φ and β (its error bar is meaningful for fixed Φ, β); to estimate Φ one needs an independent handle on length or hydration (e.g. the base and tip both traced and anchored, or a known λ0⁺ for one outline).",
     ]
     text = "\n".join(lines) + "\n"
     os.makedirs(os.path.join(HERE, "results"), exist_ok=True)
