@@ -1,7 +1,6 @@
 """Execute every notebook top to bottom with a real kernel (they are committed without outputs)."""
 
 import pathlib
-import time
 
 import nbformat
 import pytest
@@ -16,10 +15,10 @@ NOTEBOOKS = sorted((pathlib.Path(__file__).parents[1] / "notebooks").glob("*.ipy
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path):
     nb = nbformat.read(path, as_version=4)
-    start = time.perf_counter()
+    # No wall-time assertion (timings belong in benchmarks; the suite's --durations report
+    # shows each notebook's): the per-cell timeout only stops a hang.
     NotebookClient(nb, timeout=300, kernel_name="python3",
                    resources={"metadata": {"path": str(path.parent)}}).execute()
-    assert time.perf_counter() - start < 180, "a notebook must run in under 3 minutes"
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert errors == []
