@@ -15,6 +15,7 @@ from ..model.constants import NORMAL_RANGE
 from ..model.params import AntherParams
 from .phase import plot_phase_diagram
 from .supplementary import figure_s4, figure_s5
+from .target import write
 from .walls import plot_bifurcation, plot_configurations, plot_equilibrium
 
 
@@ -76,8 +77,7 @@ def figure_2a(params: AntherParams | None = None, diagram: BifurcationDiagram | 
     fig.suptitle("Fig. 2a — configurations as the epidermis dehydrates "
                  f"(snap-through at {snap:.3f}, fold at {fold:.3f})")
     fig.tight_layout()
-    if out:
-        fig.savefig(out, dpi=150, bbox_inches="tight")
+    write(fig, out or None)
     return fig
 
 
@@ -101,8 +101,7 @@ def figure_2b(params: AntherParams | None = None, diagram: BifurcationDiagram | 
     ax.legend(fontsize=8, loc="lower center")
     ax.set_title("Fig. 2b — wild type: closed I, snap to II, open III; hysteresis")
     fig.tight_layout()
-    if out:
-        fig.savefig(out, dpi=150, bbox_inches="tight")
+    write(fig, out or None)
     return fig
 
 
@@ -133,8 +132,7 @@ def figure_3(wild_type: BifurcationDiagram | None = None, mutant: BifurcationDia
               ncol=2)
     ax.set_title("Fig. 3 — larger Φ squashes the curves towards λ0⁺ = 1")
     fig.tight_layout()
-    if out:
-        fig.savefig(out, dpi=150, bbox_inches="tight")
+    write(fig, out or None)
     return fig
 
 

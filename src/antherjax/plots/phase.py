@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.phenotype import PhaseDiagram, phase_diagram
+from .target import write
 
 #: Phenotypes marked on the phase diagram: (label, f, S).
 MARKS = (
@@ -81,6 +82,5 @@ def plot_phase_diagram(diagram: PhaseDiagram | None = None, *, ax=None, marks=MA
                           label="opening threshold λ_open"))
     ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.9)
     fig.tight_layout()
-    if out:
-        fig.savefig(out, dpi=150, bbox_inches="tight")
+    write(fig, out or None)
     return fig

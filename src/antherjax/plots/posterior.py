@@ -8,6 +8,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .target import write
+
 LABELS = {"lambda_plus": "λ0⁺", "phi": "Φ", "beta": "β", "alpha": "α", "lambda_minus": "λ0⁻",
           "kappa0": "κ̃0", "x0": "x0", "theta0": "θ0"}
 
@@ -91,6 +93,5 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
     fig.suptitle(f"Posterior, case {post.case}: {post.chains} chains × {post.draws} draws, "
                  f"{post.divergences} divergences (red: point fit ± 1σ, 2σ"
                  + ("; it reaches beyond the frame" if wider else "") + ")", fontsize=10)
-    if path is not None:
-        fig.savefig(path, dpi=150, bbox_inches="tight")
+    write(fig, path)
     return fig

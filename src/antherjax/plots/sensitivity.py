@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.sensitivity import SYMBOLS
+from .target import write
 
 
 def plot_sensitivity(result, path: str | None = None, *, axes=None):
@@ -56,6 +57,5 @@ def plot_sensitivity(result, path: str | None = None, *, axes=None):
     ax.set_title(f"DGSM bound on $S_{{T,i}}$\n(exact gradients, M={data['dgsm_samples']})",
                  fontsize=9)
     fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=150, bbox_inches="tight")
+    write(fig, path)
     return fig
