@@ -441,21 +441,21 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
             if isinstance(L0, Exception):
                 raise L0
             here = make_length(setup, L0)
-            fits = []
-            for m in ((False, True) if mirror == "auto" else (bool(mirror),)):
-                prob = prepare(outline, here.L0_um, m, weights, n_pad)
-                fits.append(_fit_one(
-                    outline, prob, here, libs, specs, settings, lam_given=lambda_plus,
-                    screen=screen, refine=refine, mirror=m, ident_tol=ident_tol,
-                    check_stability=check_stability, numerics=numerics,
-                    say=say if single else (lambda msg: None)))
+
+            def fit_side(m, setup=here, report=say if single else (lambda msg: None)):
+                prob = prepare(outline, setup.L0_um, m, weights, n_pad)
+                return _fit_one(outline, prob, setup, libs, specs, settings,
+                                lam_given=lambda_plus, screen=screen, refine=refine, mirror=m,
+                                ident_tol=ident_tol, check_stability=check_stability,
+                                numerics=numerics, say=report)
+
+            fits = [fit_side(m) for m in ((False, True) if mirror == "auto" else (bool(mirror),))]
             ok = [r for r in fits if r.converged] or fits
             result = min(ok, key=lambda r: (not r.adequate, r.rms_um))
             if (result.case == "III" and 3 in here.case_codes and result.foot_s is not None
                     and float(np.ptp(result.foot_s)) < PARTIAL):
-                result = _other_side(outline, result, fits, mirror, here, libs, specs,
-                                     settings, n_pad, weights, lambda_plus, screen, refine,
-                                     ident_tol, check_stability, numerics)
+                result = _other_side(result, fits, mirror, lambda m: fit_side(
+                    m, here._replace(case_codes=(3,)), lambda msg: None))
         except Exception as err:  # noqa: BLE001 - in a batch, one outline's failure is its own
             if errors == "raise" or not isinstance(err, (AntherError, ArithmeticError,
                                                          ValueError, RuntimeError)):
@@ -468,8 +468,7 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
             last = now
 
 
-def _other_side(outline, result, fits, mirror, setup, libs, specs, settings, n_pad, weights,
-                lambda_plus, screen, refine, ident_tol, check_stability, numerics) -> FitResult:
+def _other_side(result, fits, mirror, fit_open) -> FitResult:
     """`result` (an open wall) with a warning where the outline does not tell which side of
     the anther its locule lies on.
 
@@ -482,17 +481,12 @@ def _other_side(outline, result, fits, mirror, setup, libs, specs, settings, n_p
     lily, same rms). So the case III fit of the other side is made (or taken from
     `mirror="auto"`'s pair), and where it fits about as well (misfit within `ORDER_EXCESS`
     noise variances of the winner's), the side the caller gave wins (with `"auto"`, the
-    file's own, `mirror=False`) and a warning gives the other reading."""
+    file's own, `mirror=False`) and a warning gives the other reading. `fit_open(mirror)`
+    fits the outline in case III alone on the side given."""
     side = bool(result.placement.get("mirror"))
     other = [r for r in fits if r is not result and r.case == "III"
              and bool(r.placement.get("mirror")) != side]
-    if not other:
-        prob = prepare(outline, setup.L0_um, not side, weights, n_pad)
-        other = [_fit_one(outline, prob, setup._replace(case_codes=(3,)), libs, specs,
-                          settings, lam_given=lambda_plus, screen=screen, refine=refine,
-                          mirror=not side, ident_tol=ident_tol, check_stability=check_stability,
-                          numerics=numerics, say=lambda msg: None)]
-    alt = other[0]
+    alt = other[0] if other else fit_open(not side)
     if not (alt.converged and alt.adequate and alt.case == "III"):
         return result
     n = max(result.n_points, 1)
