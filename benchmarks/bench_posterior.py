@@ -12,7 +12,7 @@ For each outline (default: the demo walls of data/demo), in one process:
   fit (warm, best of 5 x 200 calls; an internal figure, reported beside the public call's).
 
 Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
-       [--draws 1000] [--chains 2] [--repeats 2]
+       [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2]
 """
 
 import argparse
@@ -42,6 +42,9 @@ def main():
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--chains", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--seeds", default="",
+                    help="further seeds (comma-separated): one warm call each, its ratio and "
+                         "the chains' adapted step sizes")
     args = ap.parse_args()
     files = args.files or sorted(glob.glob(os.path.join(HERE, "..", "data", "demo", "*.csv")))
     params = aj.AntherParams.lily()
@@ -80,6 +83,17 @@ def main():
             print(f"  warning: {note}")
         print(f"  one log-density gradient of {args.chains} chains: "
               f"{gradient_ms(out, args.L0, params, res, free, args.chains):.3f} ms")
+        for seed in [int(v) for v in args.seeds.split(",") if v.strip()]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                t0 = time.perf_counter()
+                p = aj.sample_posterior(out, args.L0, params, free=free, draws=args.draws,
+                                        chains=args.chains, seed=seed)
+                dt = time.perf_counter() - t0
+            print(f"  seed {seed}: warm {dt:.2f} s, ratio {dt / fit_warm:.1f}x, step sizes "
+                  f"{', '.join(f'{e:.2f}' for e in p.step_size)}, leapfrog/draw "
+                  f"{p.leapfrog_per_draw:.1f}, divergences {p.divergences}, ESS "
+                  f"{min(p.summary[n]['ess'] for n in p.names):.0f}")
 
 
 def gradient_ms(out, L0, params, fit, free, chains):
