@@ -4,7 +4,6 @@ a prior override; the corner plot and the CLI work."""
 
 import json
 import math
-import sys
 import warnings
 
 import numpy as np
@@ -14,8 +13,7 @@ import antherjax as aj
 from antherjax.cli import main
 from antherjax.fit.free import FreeMap
 from antherjax.fit.posterior import (
-    DEFAULT_PRIORS, DependencyError, Posterior, Prior, fast_wall_error, import_blackjax,
-    parse_priors,
+    DEFAULT_PRIORS, Posterior, Prior, fast_wall_error, parse_priors,
 )
 
 L0 = 2000.0
@@ -59,12 +57,6 @@ def test_priors_default_and_override():
     # Every fittable name has a documented default inside the physical range.
     for name, (kind, lo, hi) in DEFAULT_PRIORS.items():
         assert lo < hi and (kind == "uniform" or lo > 0), name
-
-
-def test_missing_blackjax_names_the_extra(monkeypatch):
-    monkeypatch.setitem(sys.modules, "blackjax", None)
-    with pytest.raises(DependencyError, match=r"pip install 'antherjax\[posterior\]'"):
-        import_blackjax()
 
 
 def test_cli_bad_input_exits_2_with_one_line(capsys):

@@ -25,9 +25,11 @@ for the placement. Each is sampled on an unconstrained scale (the logit of its p
 interval, with the Jacobian), so NUTS never meets the interval's walls.
 
 **Sampler.** BlackJAX's NUTS, chosen over NumPyro because it takes a plain log-density
-function of an array (ours is a custom-gradient JAX function through the shooting solve) and
-runs chains under `vmap` inside one compiled program, without a model DSL. Window adaptation
-(step size and a dense mass matrix) starts from the Laplace approximation at the point fit,
+function of an array (ours is a custom-gradient JAX function through the shooting solve),
+without a model DSL. Each chain runs in its own thread, so chains use separate cores and none
+waits for another's trajectories ([`antherjax.fit.chains`][]). Window adaptation (step size
+and a dense mass matrix; the first window's NUTS trees capped at 63 leapfrog steps) starts
+from the Laplace approximation at the point fit,
 whose covariance already aligns the mass matrix with the λ0⁺–Φ ridge; the chains start at the
 point fit jittered by that covariance (so R-hat means something). Diagnostics:
 `blackjax.diagnostics` split R-hat and ESS; divergences are counted and warned about.
@@ -46,15 +48,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..errors import AntherError, ConvergenceError, ParameterError
+from ..errors import ConvergenceError, ParameterError
 from ..model.constants import CASE_CODES
 from ..model.params import AntherParams
 from ..solvers.numerics import DEFAULT
+from .chains import import_blackjax, run_chains
 from .curve import WallSpec, sensitivity
 from .free import FreeMap
 from .geometry import rotate
 from .likelihood import (
-    Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch, make_log_density, to_z,
+    Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch, to_z,
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
@@ -82,21 +85,6 @@ EXACT_POINTS = 641
 #: Warn when R-hat exceeds this or the bulk ESS falls below `ESS_WARN`.
 RHAT_WARN = 1.05
 ESS_WARN = 100.0
-
-
-class DependencyError(AntherError, ImportError):
-    """An optional dependency is missing (the message names the pip extra)."""
-
-
-def import_blackjax():
-    """`blackjax`, or a one-line [`DependencyError`][antherjax.fit.posterior.DependencyError]."""
-    try:
-        import blackjax
-        import blackjax.diagnostics
-    except ImportError:
-        raise DependencyError("the posterior needs BlackJAX: pip install 'antherjax[posterior]'"
-                              ) from None
-    return blackjax
 
 
 # ----------------------------------------------------------------------------- priors
@@ -162,60 +150,6 @@ def prior_map(free: FreeMap, priors: dict):
         off.append(lo)
         wid.append(hi - lo)
     return np.array(off), np.array(wid)
-
-
-def whitened(target, free, spec, frame):
-    r"""The log density in whitened coordinates η, θ = θ₀ + Lη (`frame` = (θ₀, L), L the
-    Cholesky factor of the Laplace covariance; the Jacobian is constant).
-
-    Why: the posterior's standard deviations span four orders of magnitude (1e-4 in the
-    placement, 1 along the λ0⁺–Φ ridge, in the sampler's coordinates), and BlackJAX's window
-    adaptation, like Stan's, shrinks its covariance estimate towards 1e-3·I. That floor
-    swamped the narrow directions, so the adapted metric was 1000× too wide there and NUTS
-    needed ≈ 50–100 leapfrog steps a draw; in η every direction is O(1) and the shrinkage is
-    harmless."""
-    logdensity, _ = make_log_density(target, free, spec)
-    theta0, chol = frame
-    return lambda eta: logdensity(theta0 + chol @ eta)
-
-
-@functools.partial(jax.jit, static_argnums=(5, 6, 7))
-def _warmup(keys, positions, inv_mass, target, frame, free, spec, n_warmup):
-    """Window adaptation of every chain (vmapped): last states and the adapted parameters."""
-    blackjax = import_blackjax()
-    logdensity = whitened(target, free, spec, frame)
-
-    def one(key, position):
-        adapt = blackjax.window_adaptation(
-            blackjax.nuts, logdensity, is_mass_matrix_diagonal=False,
-            initial_inverse_mass_matrix=inv_mass, initial_step_size=0.5,
-            adaptation_info_fn=lambda state, info, adaptation_state: None)
-        (state, params), _ = adapt.run(key, position, num_steps=n_warmup)
-        return state, params["step_size"], params["inverse_mass_matrix"]
-
-    return jax.vmap(one)(keys, positions)
-
-
-@functools.partial(jax.jit, static_argnums=(6, 7, 8))
-def _sample(keys, states, step_size, inv_mass, target, frame, free, spec, n_draws):
-    """`n_draws` NUTS steps of every chain (vmapped, `lax.scan`) in the whitened coordinates
-    of `frame`: positions, divergences, leapfrog steps and acceptance rates per draw, and the
-    last states."""
-    blackjax = import_blackjax()
-    logdensity = whitened(target, free, spec, frame)
-
-    def one(key, state, eps, imm):
-        kernel = blackjax.nuts(logdensity, step_size=eps, inverse_mass_matrix=imm)
-
-        def body(st, k):
-            st, info = kernel.step(k, st)
-            return st, (st.position, info.is_divergent, info.num_integration_steps,
-                        info.acceptance_rate)
-
-        last, out = jax.lax.scan(body, state, jax.random.split(key, n_draws))
-        return last, out
-
-    return jax.vmap(one)(keys, states, step_size, inv_mass)
 
 
 # ----------------------------------------------------------------------------- the result
@@ -295,18 +229,26 @@ class Posterior(eqx.Module):
         return "\n".join(lines)
 
 
+@functools.lru_cache(maxsize=None)
+def diagnostics(blackjax):
+    """BlackJAX's split R-hat and ESS, jitted: the ESS alone costs ≈ 0.19 s a call run op by
+    op (its autocorrelation is traced again each time), 0.3 ms compiled."""
+    return (jax.jit(blackjax.diagnostics.potential_scale_reduction),
+            jax.jit(blackjax.diagnostics.effective_sample_size))
+
+
 def summarize(names, samples, blackjax) -> dict:
     """mean, sd, 5/50/95 % quantiles, split R-hat and ESS of each (chains, draws) array."""
+    rhat_of, ess_of = diagnostics(blackjax)
     out = {}
     for n in names:
         x = np.asarray(samples[n])
         if x.shape[0] > 1:
-            rhat = float(blackjax.diagnostics.potential_scale_reduction(jnp.asarray(x)))
+            rhat = float(rhat_of(jnp.asarray(x)))
         else:  # one chain: split it in halves
             h = x.shape[1] // 2
-            rhat = float(blackjax.diagnostics.potential_scale_reduction(
-                jnp.asarray(np.stack([x[0, :h], x[0, h:2 * h]]))))
-        ess = float(blackjax.diagnostics.effective_sample_size(jnp.asarray(x)))
+            rhat = float(rhat_of(jnp.asarray(np.stack([x[0, :h], x[0, h:2 * h]]))))
+        ess = float(ess_of(jnp.asarray(x)))
         q05, q50, q95 = (float(v) for v in np.quantile(x, [0.05, 0.5, 0.95]))
         out[n] = {"mean": float(x.mean()), "sd": float(x.std(ddof=1)), "q05": q05, "q50": q50,
                   "q95": q95, "rhat": rhat, "ess": ess}
@@ -444,8 +386,8 @@ def sample_posterior(
     - `outline`, `L0_um`, `params`, `free`, `mirror`, `lambda_plus`, `cases`: as
       [`antherjax.fit_outline`][], which is run first (or pass its result as `fit`): it fixes
       the case, the Newton anchor, the start and the noise scale.
-    - `draws`, `chains`, `warmup`: kept draws per chain, chains (run under `vmap` in one
-      compiled program), window-adaptation steps per chain.
+    - `draws`, `chains`, `warmup`: kept draws per chain, chains (one thread each, as many at
+      once as there are cores), window-adaptation steps per chain.
     - `seed`: the JAX PRNG seed (the run is deterministic for a given seed).
     - `prior`: overrides of `DEFAULT_PRIORS`,
       `{"phi": (1, 50)}` or `"phi=1:50"` (the kind — log-uniform or uniform — stays).
@@ -502,26 +444,23 @@ def sample_posterior(
     etas = np.asarray(jax.random.normal(k_start, (chains, d)))
     vs, _ = value_and_grad_batch(jnp.asarray(theta0 + etas @ chol.T), target, fmap, fast)
     etas = np.where(np.isfinite(np.asarray(vs))[:, None], etas, 0.0)
-    states, eps, imm = _warmup(jax.random.split(k_warm, chains), jnp.asarray(etas),
-                               jnp.eye(d), target, frame, fmap, fast, int(warmup))
     n_chunks = -(-draws // chunk)
-    size = min(chunk, draws)
+    chunk_keys = np.stack([np.asarray(jax.random.split(k, chains))
+                           for k in jax.random.split(k_draw, n_chunks)])
     bar = None
     if progress and n_chunks > 1:
         from tqdm import tqdm
 
-        bar = tqdm(total=n_chunks * size, desc="posterior", unit="draw", leave=False)
-    outs = []
-    for key_c in jax.random.split(k_draw, n_chunks):
-        states, out = _sample(jax.random.split(key_c, chains), states, eps, imm, target, frame,
-                              fmap, fast, size)
-        outs.append(jax.tree_util.tree_map(np.asarray, out))
+        bar = tqdm(total=n_chunks * min(chunk, draws) * chains, desc="posterior", unit="draw",
+                   leave=False)
+    try:
+        got = run_chains(np.asarray(jax.random.split(k_warm, chains)), chunk_keys,
+                         jnp.asarray(etas), target, frame, fmap, fast, int(warmup), int(draws),
+                         int(chunk), bar)
+    finally:
         if bar is not None:
-            bar.update(size)
-    if bar is not None:
-        bar.close()
-    pos, div, steps, acc = (np.concatenate([o[i] for o in outs], axis=1)[:, :draws]
-                            for i in range(4))
+            bar.close()
+    pos, div, steps, acc, eps = got
     pos = theta0 + pos @ chol.T  # back from the whitened coordinates
     # Back to fit coordinates, then natural units.
     zs = np.asarray(jax.vmap(lambda th: to_z(th, target, fmap.size))(

@@ -1,0 +1,185 @@
+r"""NUTS chains of the posterior ([`antherjax.sample_posterior`][]): window adaptation and
+draws, one thread per chain.
+
+**Coordinates.** The chains run in coordinates whitened by the point fit's Laplace
+covariance, θ = θ₀ + Lη ([`antherjax.fit.chains.whitened`][]).
+
+**Why a thread per chain, not `vmap`.** Under `vmap` the chains advance in lock-step: every
+NUTS step costs the longer of their trajectories, and a chain whose adapted step size came
+out small paces the other for the whole run (the adapted step sizes of two chains of the
+same posterior differ by up to 2×, seed to seed). A compiled XLA call releases the GIL, so
+chains in threads run on separate cores, each at its own pace. Each chain's draws are
+deterministic for its key and do not depend on how many chains run beside it.
+
+**Why the first adaptation window caps the trajectory.** That window (Stan's first 75 steps)
+runs with the Laplace metric, whose scales are off by up to 20× along the λ0⁺–Φ ridge (the
+ridge is flat to first order, so the Gauss–Newton curvature misses it): the step size falls
+to ≈ 0.01–0.03 and an uncapped NUTS tree grows to 255–1023 leapfrog steps a warm-up step,
+most of the warm-up's cost. The window only has to adapt the step size and reach the typical
+set, so its trees are capped at 2⁶ − 1 steps. The slow windows, which estimate the
+covariance, and the draws are not capped (BlackJAX's default, 2¹⁰ − 1): capping them too
+made the adapted step size of walls whose posterior runs along a narrowing ridge to a prior
+bound (the open demo wall) 3× larger, and their chains stayed out of its narrow end.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
+
+import jax
+import numpy as np
+
+from ..errors import AntherError
+from .likelihood import make_log_density
+
+#: Tree depth (doublings) of NUTS in the first adaptation window: at most 2⁶ − 1 = 63
+#: leapfrog steps a step there (module docstring; measured in docs/fitting.md).
+WARMUP_MAX_DOUBLINGS = 6
+
+
+class DependencyError(AntherError, ImportError):
+    """An optional dependency is missing (the message names the pip extra)."""
+
+
+def import_blackjax():
+    """`blackjax`, or a one-line [`DependencyError`][antherjax.fit.chains.DependencyError]."""
+    try:
+        import blackjax
+        import blackjax.diagnostics
+    except ImportError:
+        raise DependencyError("the posterior needs BlackJAX: pip install 'antherjax[posterior]'"
+                              ) from None
+    return blackjax
+
+
+def whitened(target, free, spec, frame):
+    r"""The log density in whitened coordinates η, θ = θ₀ + Lη (`frame` = (θ₀, L), L the
+    Cholesky factor of the Laplace covariance; the Jacobian is constant).
+
+    Why: the posterior's standard deviations span four orders of magnitude (1e-4 in the
+    placement, 1 along the λ0⁺–Φ ridge, in the sampler's coordinates), and BlackJAX's window
+    adaptation, like Stan's, shrinks its covariance estimate towards 1e-3·I. That floor
+    swamped the narrow directions, so the adapted metric was 1000× too wide there and NUTS
+    needed ≈ 50–100 leapfrog steps a draw; in η every direction is O(1) and the shrinkage is
+    harmless."""
+    logdensity, _ = make_log_density(target, free, spec)
+    theta0, chol = frame
+    return lambda eta: logdensity(theta0 + chol @ eta)
+
+
+def schedule(n_warmup: int) -> tuple[np.ndarray, int]:
+    """Stan's window schedule of `n_warmup` steps (BlackJAX's `build_schedule`: rows of
+    (stage, window end)) and the length of its first, step-size-only, window."""
+    from blackjax.adaptation.window_adaptation import build_schedule
+
+    with jax.ensure_compile_time_eval():  # called while warm_up is traced
+        rows = np.asarray(build_schedule(n_warmup))
+    slow = np.nonzero(rows[:, 0] == 1)[0]
+    return rows, int(slow[0]) if slow.size else n_warmup
+
+
+@functools.partial(jax.jit, static_argnums=(4, 5, 6))
+def warm_up(key, position, target, frame, free, spec, n_warmup):
+    """Window adaptation of one chain from `position` (η): its last state, step size and
+    inverse mass matrix (dense, started at the identity: the Laplace metric).
+
+    Stan's schedule in two runs of BlackJAX's `staged_adaptation`: its first window (step
+    size only, the Laplace metric) with trees capped at `WARMUP_MAX_DOUBLINGS`, then the slow
+    windows (dense covariance) and the final one, uncapped, from where the first stopped and
+    with its step size."""
+    blackjax = import_blackjax()
+    logdensity = whitened(target, free, spec, frame)
+    rows, n_first = schedule(n_warmup)
+    eye = jax.numpy.eye(position.shape[0])
+    no_info = lambda state, info, adaptation_state: None  # noqa: E731
+    k_first, k_rest = jax.random.split(key)
+    first = blackjax.staged_adaptation(
+        blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
+        initial_step_size=0.5, adaptation_info_fn=no_info,
+        schedule_fn=lambda n: jax.numpy.asarray(rows[:n]),
+        max_num_doublings=WARMUP_MAX_DOUBLINGS)
+    (state, params), _ = first.run(k_first, position, num_steps=n_first)
+    if n_first == n_warmup:
+        return state, params["step_size"], params["inverse_mass_matrix"]
+    rest = blackjax.staged_adaptation(
+        blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
+        initial_step_size=params["step_size"], adaptation_info_fn=no_info,
+        schedule_fn=lambda n: jax.numpy.asarray(rows[n_first:]))
+    (state, params), _ = rest.run(k_rest, state.position, num_steps=n_warmup - n_first)
+    return state, params["step_size"], params["inverse_mass_matrix"]
+
+
+@functools.partial(jax.jit, static_argnums=(6, 7, 8))
+def draw(key, state, step_size, inv_mass, target, frame, free, spec, n_draws):
+    """`n_draws` NUTS steps of one chain (`lax.scan`): positions (η), divergences, leapfrog
+    steps and acceptance rates per draw, and the last state."""
+    blackjax = import_blackjax()
+    logdensity = whitened(target, free, spec, frame)
+    kernel = blackjax.nuts(logdensity, step_size=step_size, inverse_mass_matrix=inv_mass)
+
+    def body(st, k):
+        st, info = kernel.step(k, st)
+        return st, (st.position, info.is_divergent, info.num_integration_steps,
+                    info.acceptance_rate)
+
+    return jax.lax.scan(body, state, jax.random.split(key, n_draws))
+
+
+class ChainDraws(NamedTuple):
+    """Draws of every chain: `positions` (chains, draws, d) in η, `divergent`, `leapfrog`,
+    `acceptance` (chains, draws), and each chain's adapted `step_size` (chains,)."""
+
+    positions: np.ndarray
+    divergent: np.ndarray
+    leapfrog: np.ndarray
+    acceptance: np.ndarray
+    step_size: np.ndarray
+
+
+def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup: int,
+               draws: int, chunk: int, bar=None) -> ChainDraws:
+    """Warm-up and draws of every chain, each in its own thread (at most one per core).
+
+    **Arguments:** `warm_keys` (chains, 2) and `chunk_keys` (chunks, chains, 2): PRNG keys;
+    `starts` (chains, d): starting η; `target`, `frame`, `free`, `spec`: the whitened log
+    density ([`antherjax.fit.chains.whitened`][]); `warmup`, `draws`: steps per chain;
+    `chunk`: draws per compiled call; `bar`: a tqdm bar updated by `chunk` draws, or None.
+
+    **Returns:** a [`antherjax.fit.chains.ChainDraws`][] of the first `draws` draws.
+
+    An exception in a chain (or KeyboardInterrupt here) stops the others at their next chunk
+    and is raised.
+    """
+    chains = len(starts)
+    size = min(chunk, draws)
+    stop = threading.Event()
+    lock = threading.Lock()
+
+    def one(i):
+        state, eps, imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec, warmup)
+        outs = []
+        for keys in chunk_keys:
+            if stop.is_set():
+                return None
+            state, out = draw(keys[i], state, eps, imm, target, frame, free, spec, size)
+            outs.append(jax.tree_util.tree_map(np.asarray, out))
+            if bar is not None:
+                with lock:
+                    bar.update(size)
+        return float(eps), [np.concatenate(parts)[:draws] for parts in zip(*outs)]
+
+    workers = max(1, min(chains, os.cpu_count() or 1))
+    with ThreadPoolExecutor(workers, thread_name_prefix="antherjax-chain") as pool:
+        futures = [pool.submit(one, i) for i in range(chains)]
+        try:
+            results = [f.result() for f in futures]
+        except BaseException:
+            stop.set()
+            raise
+    eps = np.array([r[0] for r in results])
+    pos, div, steps, acc = (np.stack([r[1][j] for r in results]) for j in range(4))
+    return ChainDraws(pos, div, steps, acc, eps)

@@ -1,0 +1,85 @@
+"""The posterior's chains (fit.chains): one thread per chain, so a chain's draws do not depend
+on the chains beside it; progress is counted per chunk; a failing chain's error is raised;
+a missing BlackJAX is named with its pip extra."""
+
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import antherjax as aj
+from antherjax.fit import chains
+from antherjax.fit.chains import DependencyError, import_blackjax, run_chains
+from antherjax.fit.free import FreeMap
+from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
+
+L0 = 2000.0
+WARMUP, DRAWS, CHUNK = 40, 20, 10
+
+
+def test_missing_blackjax_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "blackjax", None)
+    with pytest.raises(DependencyError, match=r"pip install 'antherjax\[posterior\]'"):
+        import_blackjax()
+
+
+@pytest.fixture(scope="module")
+def density(lily, lily_transitions):
+    out, eq = aj.synthetic_outline(lily, 1.5, L0, n=40, noise_um=2.0, rotation=0.3, seed=5,
+                                   transitions=lily_transitions)
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    fit = aj.fit_outline(out, L0, lily, free=fmap.names, cases=(eq.case,))
+    s = posterior_setup(out, L0, lily, fit, fmap, parse_priors(fmap, None))
+    chol = np.linalg.cholesky(laplace_cov(s.theta0, s.target, fmap, s.fast))
+    frame = (jnp.asarray(s.theta0), jnp.asarray(chol))
+    keys = jax.random.split(jax.random.PRNGKey(7), 3)
+    warm = np.asarray(jax.random.split(keys[0], 2))
+    chunk_keys = np.stack([np.asarray(jax.random.split(k, 2))
+                           for k in jax.random.split(keys[1], DRAWS // CHUNK)])
+    starts = jnp.asarray(0.5 * jax.random.normal(keys[2], (2, s.theta0.shape[0])))
+    return s, fmap, frame, warm, chunk_keys, starts
+
+
+class CountingBar:
+    def __init__(self):
+        self.n = 0
+
+    def update(self, k):
+        self.n += k
+
+
+@pytest.mark.slow
+def test_a_chain_does_not_depend_on_the_chains_beside_it(density):
+    s, fmap, frame, warm, chunk_keys, starts = density
+    bar = CountingBar()
+    both = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP, DRAWS,
+                      CHUNK, bar)
+    assert bar.n == 2 * DRAWS
+    assert both.positions.shape == (2, DRAWS, starts.shape[1])
+    assert np.isfinite(both.positions).all() and (both.step_size > 0).all()
+    alone = run_chains(warm[1:], chunk_keys[:, 1:], starts[1:], s.target, frame, fmap, s.fast,
+                       WARMUP, DRAWS, CHUNK)
+    np.testing.assert_array_equal(alone.positions[0], both.positions[1])
+    np.testing.assert_array_equal(alone.leapfrog[0], both.leapfrog[1])
+    assert alone.step_size[0] == both.step_size[1]
+    # The two chains moved, and not in step.
+    assert not np.array_equal(both.positions[0], both.positions[1])
+    assert np.ptp(both.positions[0], axis=0).min() > 0
+
+
+@pytest.mark.slow
+def test_a_failing_chain_raises_its_error(density, monkeypatch):
+    s, fmap, frame, warm, chunk_keys, starts = density
+    real = chains.draw
+
+    def draw(key, *args):
+        if np.array_equal(np.asarray(key), chunk_keys[0, 1]):
+            raise RuntimeError("chain 1 broke")
+        return real(key, *args)
+
+    monkeypatch.setattr(chains, "draw", draw)
+    with pytest.raises(RuntimeError, match="chain 1 broke"):
+        run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP, DRAWS,
+                   CHUNK)
