@@ -8,8 +8,9 @@ For each outline (default: the demo walls of data/demo), in one process:
 - the ratio warm posterior / warm point fit (target <= 20 for 1000 draws x 2 chains of
   (lambda_plus, phi)), R-hat, ESS, divergences, and the posterior next to the point fit's
   Laplace error bars;
-- the kernel under it: one log-density value and gradient of `chains` chains at the point
-  fit (warm, best of 5 x 200 calls; an internal figure, reported beside the public call's).
+- the kernel under it: one log-density value and gradient of one chain at the point fit
+  (each chain runs in its own thread; warm, best of 5 x 200 calls; an internal figure,
+  reported beside the public call's).
 
 Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
        [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2]
@@ -81,8 +82,8 @@ def main():
                       f"point fit {fit_r:+.3f}")
         for note in post.warnings:
             print(f"  warning: {note}")
-        print(f"  one log-density gradient of {args.chains} chains: "
-              f"{gradient_ms(out, args.L0, params, res, free, args.chains):.3f} ms")
+        print(f"  one log-density value and gradient (one chain): "
+              f"{gradient_ms(out, args.L0, params, res, free):.3f} ms")
         for seed in [int(v) for v in args.seeds.split(",") if v.strip()]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -96,11 +97,11 @@ def main():
                   f"{min(p.summary[n]['ess'] for n in p.names):.0f}")
 
 
-def gradient_ms(out, L0, params, fit, free, chains):
+def gradient_ms(out, L0, params, fit, free):
     fmap = FreeMap.of(free)
     s = posterior_setup(out, L0, params, fit, fmap, parse_priors(fmap, None))
     grad = jax.jit(jax.vmap(make_log_density(s.target, fmap, s.fast)[1]))
-    x = np.tile(s.theta0, (chains, 1))
+    x = s.theta0[None]
     jax.block_until_ready(grad(x))
     best = np.inf
     for _ in range(5):

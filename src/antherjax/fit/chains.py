@@ -7,15 +7,15 @@ covariance, θ = θ₀ + Lη ([`antherjax.fit.chains.whitened`][]).
 **Why a thread per chain, not `vmap`.** Under `vmap` the chains advance in lock-step: every
 NUTS step costs the longer of their trajectories, and a chain whose adapted step size came
 out small paces the other for the whole run (the adapted step sizes of two chains of the
-same posterior differ by up to 2×, seed to seed). A compiled XLA call releases the GIL, so
+demo wall's posterior differ by 2–3× in some seeds, and by 8× in one). A compiled XLA call releases the GIL, so
 chains in threads run on separate cores, each at its own pace. Each chain's draws are
 deterministic for its key and do not depend on how many chains run beside it.
 
 **Why the first adaptation window caps the trajectory.** That window (Stan's first 75 steps)
 runs with the Laplace metric, whose scales are off by up to 20× along the λ0⁺–Φ ridge (the
 ridge is flat to first order, so the Gauss–Newton curvature misses it): the step size falls
-to ≈ 0.01–0.03 and an uncapped NUTS tree grows to 255–1023 leapfrog steps a warm-up step,
-most of the warm-up's cost. The window only has to adapt the step size and reach the typical
+to ≈ 0.01–0.03 and an uncapped NUTS tree grows to 255–1023 leapfrog steps a warm-up step:
+9,000–21,000 of a chain's 16,000–45,000 warm-up leapfrog steps on the demo wall. The window only has to adapt the step size and reach the typical
 set, so its trees are capped at 2⁶ − 1 steps. The slow windows, which estimate the
 covariance, and the draws are not capped (BlackJAX's default, 2¹⁰ − 1): capping them too
 made the adapted step size of walls whose posterior runs along a narrowing ridge to a prior
