@@ -28,6 +28,7 @@ import pickle
 import re
 import sys
 import tempfile
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -166,6 +167,7 @@ class Program:
         self.jitted = jax.jit(fn, static_argnums=self.static_argnums)
         self.failures: dict = {}
         self._calls: dict = {}
+        self._lock = threading.Lock()
         self.loaded = 0  # entries read from disk (for tests and benchmarks)
         self.built = 0  # entries exported in this process
         functools.update_wrapper(self, fn)
@@ -189,8 +191,11 @@ class Program:
         key = (traced, statics, treedef, avals)
         call = self._calls.get(key)
         if call is None:
-            call = self._calls[key] = self._prepare(folder, statics, treedef, avals, len(args),
-                                                    vjp=traced)
+            with self._lock:  # threads (the posterior's chains) would each export it again
+                call = self._calls.get(key)
+                if call is None:
+                    call = self._calls[key] = self._prepare(folder, statics, treedef, avals,
+                                                            len(args), vjp=traced)
         if call is False:
             return self.jitted(*args)
         return call(*leaves)

@@ -24,7 +24,6 @@ bound (the open demo wall) 3× larger, and their chains stayed out of its narrow
 
 from __future__ import annotations
 
-import functools
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -33,6 +32,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
+from ..cache import program
 from ..errors import AntherError
 from .likelihood import make_log_density
 
@@ -82,7 +82,7 @@ def schedule(n_warmup: int) -> tuple[np.ndarray, int]:
     return rows, int(slow[0]) if slow.size else n_warmup
 
 
-@functools.partial(jax.jit, static_argnums=(4, 5, 6))
+@program("posterior-warm-up", static_argnums=(4, 5, 6))
 def warm_up(key, position, target, frame, free, spec, n_warmup):
     """Window adaptation of one chain from `position` (η): its last state, step size and
     inverse mass matrix (dense, started at the identity: the Laplace metric).
@@ -113,7 +113,7 @@ def warm_up(key, position, target, frame, free, spec, n_warmup):
     return state, params["step_size"], params["inverse_mass_matrix"]
 
 
-@functools.partial(jax.jit, static_argnums=(6, 7, 8))
+@program("posterior-draws", static_argnums=(6, 7, 8))
 def draw(key, state, step_size, inv_mass, target, frame, free, spec, n_draws):
     """`n_draws` NUTS steps of one chain (`lax.scan`): positions (η), divergences, leapfrog
     steps and acceptance rates per draw, and the last state."""

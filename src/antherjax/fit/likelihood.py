@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..cache import program
 from ..model import rod
 from ..solvers import shooting
 from ..solvers.numerics import Numerics
@@ -374,19 +375,22 @@ def make_log_density(target: Target, free: FreeMap, spec):
     return logdensity, value_and_grad
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("posterior-value-and-grad", static_argnums=(2, 3))
 def value_and_grad_batch(thetas, target, free, spec):
     _, vg = make_log_density(target, free, spec)
     return jax.vmap(vg)(thetas)
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("posterior-log-likelihood", static_argnums=(2, 3), checks="nan")
 def ll_batch(zs, target, free, spec):
+    """Log-likelihood of each fit-coordinate row of `zs` on the wall `spec`. Exported with the
+    exact wall's run-time checks as NaN (a solve that fails gives NaN, not an error): its
+    callers keep only finite values, or refuse a NaN with a one-line error."""
     return jax.vmap(lambda z: log_likelihood(z, free, target.p_base, target.anchor, target.data,
                                              spec))(zs)
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3))
+@program("posterior-laplace", static_argnums=(2, 3))
 def gauss_newton_precision(theta, target, free, spec):
     """Gauss–Newton approximation JᵀJ of the log density's negative Hessian at `theta`, plus
     the exact curvature of the prior's logit Jacobian. J (the weighted distances over σ, in

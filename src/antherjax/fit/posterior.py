@@ -350,6 +350,9 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
         d2 = -2.0 * float(ll_batch(jnp.asarray(z_fit)[None],
                                           Target(jnp.asarray(p_fit), anchor, data, offset, width),
                                           fmap, exact)[0])
+        if not math.isfinite(d2):
+            raise ConvergenceError("the exact likelihood is not finite at the point fit "
+                                   f"(case {fit.case}); pass noise_um to set the noise scale")
         noise_um = math.sqrt(d2 / dof)
     data = data._replace(sigma_um=jnp.asarray(float(noise_um)))
     target = Target(jnp.asarray(p_fit), anchor, data, jnp.asarray(offset), jnp.asarray(width))
