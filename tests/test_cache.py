@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import time
 
 
 def _cache_dir(env):
@@ -153,6 +154,33 @@ def test_what_cannot_be_exported_falls_back_to_the_jit(tmp_path, monkeypatch):
     opaque = cache.Program("test-opaque", lambda x, f: f(x), static_argnums=(1,))
     assert float(opaque(jnp.float64(2.0), jnp.sqrt)) == pytest.approx(2.0 ** 0.5)
     assert opaque.built == 0 and opaque.failures
+
+
+def test_threads_calling_a_new_program_at_once_export_it_once(tmp_path, monkeypatch):
+    # The posterior's chains call their programs from one thread each.
+    import threading
+
+    monkeypatch.setenv("ANTHERJAX_CACHE", str(tmp_path))
+    traces = []
+
+    def slow_to_trace(x):
+        traces.append(1)
+        time.sleep(0.5)  # keeps the first thread inside the export while the others arrive
+        return 2.0 * x
+
+    prog = cache.Program("test-threads", slow_to_trace)
+    out = [None] * 4
+
+    def call(i):
+        out[i] = float(prog(jnp.float64(i)))
+
+    threads = [threading.Thread(target=call, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert out == [0.0, 2.0, 4.0, 6.0]
+    assert prog.built == 1 and len(traces) == 1
 
 
 def test_the_cache_off_means_no_exports(monkeypatch):
