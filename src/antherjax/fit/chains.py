@@ -95,21 +95,19 @@ def warm_up(key, position, target, frame, free, spec, n_warmup):
     logdensity = whitened(target, free, spec, frame)
     rows, n_first = schedule(n_warmup)
     eye = jax.numpy.eye(position.shape[0])
-    no_info = lambda state, info, adaptation_state: None  # noqa: E731
+
+    def stage(k, start, step, rows_here, **extra):
+        adapt = blackjax.staged_adaptation(
+            blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
+            initial_step_size=step, schedule_fn=lambda n: jax.numpy.asarray(rows_here),
+            adaptation_info_fn=lambda state, info, adaptation_state: None, **extra)
+        return adapt.run(k, start, num_steps=len(rows_here))[0]
+
     k_first, k_rest = jax.random.split(key)
-    first = blackjax.staged_adaptation(
-        blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
-        initial_step_size=0.5, adaptation_info_fn=no_info,
-        schedule_fn=lambda n: jax.numpy.asarray(rows[:n]),
-        max_num_doublings=WARMUP_MAX_DOUBLINGS)
-    (state, params), _ = first.run(k_first, position, num_steps=n_first)
-    if n_first == n_warmup:
-        return state, params["step_size"], params["inverse_mass_matrix"]
-    rest = blackjax.staged_adaptation(
-        blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
-        initial_step_size=params["step_size"], adaptation_info_fn=no_info,
-        schedule_fn=lambda n: jax.numpy.asarray(rows[n_first:]))
-    (state, params), _ = rest.run(k_rest, state.position, num_steps=n_warmup - n_first)
+    state, params = stage(k_first, position, 0.5, rows[:n_first],
+                          max_num_doublings=WARMUP_MAX_DOUBLINGS)
+    if n_first < n_warmup:
+        state, params = stage(k_rest, state.position, params["step_size"], rows[n_first:])
     return state, params["step_size"], params["inverse_mass_matrix"]
 
 
