@@ -8,6 +8,7 @@ one): the first run of a command is the machine's first (it exports and compiles
 runs are what every later process pays.
 
     .venv/bin/python benchmarks/bench_startup.py [--repeat 3] [--cache DIR] [--json]
+        [--rows equilibrium,transitions,fit,first_fit,quick_start,posterior]
 
 Nothing is asserted: the figures depend on the machine and its load.
 """
@@ -68,6 +69,8 @@ def main(argv=None) -> dict:
         "fit": [cli, "fit", str(WALL), "--L0", "2000"],
         "first_fit": [py, "-c", FIRST_FIT],
         "quick_start": [py, "-c", quick_start()],
+        # Not in the default rows: it needs the posterior extra (BlackJAX) and takes ~1 min.
+        "posterior": [cli, "posterior", str(WALL), "--L0", "2000"],
     }
     baseline_cmd = [py, "-c", "import jax; jax.numpy.zeros(1)"]
     baselines, rows = [], {}
