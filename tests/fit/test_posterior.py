@@ -147,6 +147,21 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
 
 
 @pytest.mark.slow
+def test_an_inadequate_point_fit_is_named_in_the_warnings(synthetic, lily):
+    import dataclasses
+
+    out, fit = synthetic
+    bad = dataclasses.replace(fit, adequate=False, warnings=("the rms is 9x the noise",))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=250,
+                                   chains=2, warmup=150, seed=2, fit=bad)
+    assert any("not adequate (the rms is 9x the noise)" in w for w in post.warnings)
+    ok = [w for w in post.warnings if "adequate" in w]
+    assert len(ok) == 1
+
+
+@pytest.mark.slow
 def test_cli_posterior_json(tmp_path, capsys):
     path = "data/demo/lily_closed_case_ii.csv"
     import pathlib

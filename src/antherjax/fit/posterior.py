@@ -487,6 +487,10 @@ def sample_posterior(
             model_error = float(np.max(np.abs(ll_exact[good] - ll_fast[good])))
     n_div = int(div.sum())
     notes = []
+    if not fit.adequate:  # the draws are then of a model that does not describe the outline
+        why = fit.warnings[0] if fit.warnings else "see its warnings"
+        notes.append(f"the point fit this posterior starts from is not adequate ({why}): the "
+                     "draws describe a model that does not fit this outline")
     if n_div:
         notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
                      "follow parts of the posterior (near an admissibility bound or a kink); "
