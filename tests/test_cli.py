@@ -74,6 +74,18 @@ def test_bad_input_is_one_line_and_nonzero(capsys, args, words):
     assert words in err and err.count("\n") == 1 and "Traceback" not in err
 
 
+def test_ctrl_c_is_one_line_and_exit_130(capsys, monkeypatch):
+    from antherjax.cli import commands
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(commands, "_cmd_transitions", interrupted)
+    assert main(["transitions"]) == 130
+    out, err = capsys.readouterr()
+    assert err == "antherjax: interrupted\n" and out == ""
+
+
 def test_console_script_runs_as_a_process(tmp_path):
     exe = os.path.join(os.path.dirname(sys.executable), "antherjax")
     env = dict(os.environ, ANTHERJAX_CACHE=str(tmp_path / "cache"))

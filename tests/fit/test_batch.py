@@ -114,6 +114,31 @@ def test_cli_batch_rows_exit_status_and_json(folder, capsys, tmp_path):
     assert code == 2 and [set(d) for d in data] == [{"file", "error"}] * 2
 
 
+def test_cli_batch_ctrl_c_reports_the_finished_rows(folder, capsys, tmp_path, monkeypatch):
+    from antherjax.fit import batch
+
+    _, files = folder
+    real = batch.fit_files
+
+    def fit_then_ctrl_c(paths, *args, on_row=None, **kw):
+        def row_then_stop(row, res):
+            on_row(row, res)
+            raise KeyboardInterrupt  # Ctrl-C after the first file
+
+        return real(paths, *args, on_row=row_then_stop, **kw)
+
+    monkeypatch.setattr(batch, "fit_files", fit_then_ctrl_c)
+    out = tmp_path / "rows.csv"
+    code = main(["fit", files[0], files[2], "--L0", "2000", "--cases", CASES, "--json",
+                 "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 130
+    assert "interrupted after 1 of 2 files" in captured.err
+    data = json.loads(captured.out)
+    assert [d["file"] for d in data] == [files[0]] and data[0]["case"] == "II"
+    assert [r["file"] for r in csv.DictReader(out.open())] == [files[0]]
+
+
 def test_cli_batch_plots_one_png_per_file(folder, capsys, tmp_path):
     _, files = folder
     code = main(["fit", files[0], files[3], "--L0", "2000", "--cases", CASES,

@@ -83,3 +83,63 @@ def test_a_failing_chain_raises_its_error(density, monkeypatch):
     with pytest.raises(RuntimeError, match="chain 1 broke"):
         run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP, DRAWS,
                    CHUNK)
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_chunks_every_chain_finished(density, monkeypatch):
+    import _thread
+    import time
+
+    s, fmap, frame, warm, _, starts = density
+    n_chunks, size = 8, 5
+    chunk_keys = np.stack([np.asarray(jax.random.split(k, 2))
+                           for k in jax.random.split(jax.random.PRNGKey(11), n_chunks)])
+    real = chains.draw
+    calls = []
+
+    def draw(key, *args):
+        out = real(key, *args)
+        calls.append(1)
+        if len(calls) == 3:
+            _thread.interrupt_main()  # what Ctrl-C does: KeyboardInterrupt in the main thread
+            time.sleep(5 * chains.POLL_S)  # this chain has then finished at most 2 chunks
+        return out
+
+    monkeypatch.setattr(chains, "draw", draw)
+    got = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
+                     n_chunks * size, size)
+    assert got.interrupted
+    # The chunks every chain finished (the chains stay of equal length), and they are the
+    # first draws of an uninterrupted run.
+    kept = got.positions.shape[1]
+    assert kept in (size, 2 * size) and got.positions.shape == (2, kept, starts.shape[1])
+    assert got.divergent.shape == got.leapfrog.shape == got.acceptance.shape == (2, kept)
+    monkeypatch.setattr(chains, "draw", real)
+    full = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
+                      n_chunks * size, size)
+    assert not full.interrupted and full.positions.shape[1] == n_chunks * size
+    np.testing.assert_array_equal(got.positions, full.positions[:, :kept])
+    np.testing.assert_array_equal(got.step_size, full.step_size)
+
+
+@pytest.mark.slow
+def test_ctrl_c_before_every_chain_has_drawn_raises(density, monkeypatch):
+    import _thread
+    import time
+
+    s, fmap, frame, warm, chunk_keys, starts = density
+    real = chains.warm_up
+    calls = []
+
+    def warm_up(*args):
+        out = real(*args)
+        calls.append(1)
+        if len(calls) == 1:
+            _thread.interrupt_main()
+            time.sleep(5 * chains.POLL_S)  # this chain stops before its first draw
+        return out
+
+    monkeypatch.setattr(chains, "warm_up", warm_up)
+    with pytest.raises(KeyboardInterrupt):
+        run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP, DRAWS,
+                   CHUNK)

@@ -162,6 +162,21 @@ def test_an_inadequate_point_fit_is_named_in_the_warnings(synthetic, lily):
 
 
 @pytest.mark.slow
+def test_a_refused_start_names_why_the_point_fit_is_not_adequate(synthetic, lily):
+    import dataclasses
+
+    out, fit = synthetic
+    units = "traced length 10x the fitted wall: wrong units or a wrong L0?"
+    bad = dataclasses.replace(fit, lambda_plus=3.0, adequate=False,
+                              warnings=("the rms is 9x the noise", units))
+    with pytest.raises(aj.ParameterError) as err:
+        aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), fit=bad)
+    msg = str(err.value)
+    assert "lambda_plus = 3 lies outside its prior 0.5:2" in msg and "\n" not in msg
+    assert msg.endswith(f"the point fit is not adequate: {units}")
+
+
+@pytest.mark.slow
 def test_cli_posterior_json(tmp_path, capsys):
     path = "data/demo/lily_closed_case_ii.csv"
     import pathlib
@@ -179,3 +194,35 @@ def test_cli_posterior_json(tmp_path, capsys):
     assert data["correlation"]["phi"]["lambda_plus"] < -0.9
     assert isinstance(data["divergences"], int) and data["time_s"] > 0
     assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_cli_posterior_ctrl_c_keeps_the_finished_draws(capsys, monkeypatch):
+    import _thread
+    import pathlib
+    import time
+
+    from antherjax.fit import chains
+
+    real = chains.draw
+    calls = []
+
+    def draw(*args):
+        out = real(*args)
+        calls.append(1)
+        if len(calls) == 2:  # of 2 chunks of 250 draws a chain
+            _thread.interrupt_main()  # what Ctrl-C does: KeyboardInterrupt in the main thread
+            time.sleep(5 * chains.POLL_S)  # so this chain stops after this chunk
+        return out
+
+    monkeypatch.setattr(chains, "draw", draw)
+    root = pathlib.Path(__file__).resolve().parents[2]
+    code = main(["posterior", str(root / "data/demo/lily_closed_case_ii.csv"), "--L0", "2000",
+                 "--draws", "500", "--warmup", "150", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 130
+    assert "interrupted; the summary is of the first 250 draws of each chain" in err
+    data = json.loads(out)
+    assert data["interrupted"] is True and data["draws"] == 250 and data["chains"] == 2
+    assert any("interrupted (Ctrl-C) after 250 of 500 draws" in w for w in data["warnings"])
+    assert all(math.isfinite(data["params"][n]["mean"]) for n in ("lambda_plus", "phi"))

@@ -336,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the wall's reference length L0, micrometres")
     p_po.add_argument("--free", default="lambda_plus,phi",
                       help="parameters to sample, comma-separated (default lambda_plus,phi)")
-    p_po.add_argument("--draws", type=int, default=1000, help="kept draws per chain")
+    p_po.add_argument("--draws", type=int, default=1000, help="kept draws per chain (Ctrl-C stops the chains and summarises the draws "
+                      "they finished, in chunks of 250)")
     p_po.add_argument("--chains", type=int, default=2, help="chains (run together, vmapped)")
     p_po.add_argument("--warmup", type=int, default=300,
                       help="window-adaptation steps per chain (step size, dense mass matrix)")
@@ -431,6 +432,9 @@ def main(argv=None) -> int:
     except AntherError as err:
         print(f"antherjax: error: {one_line(err)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # commands that keep partial work catch it themselves
+        print("antherjax: interrupted", file=sys.stderr)
+        return 130
     except Exception as err:  # one line for users; ANTHERJAX_DEBUG=1 shows the traceback
         if os.environ.get("ANTHERJAX_DEBUG"):
             raise

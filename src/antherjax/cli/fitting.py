@@ -86,9 +86,10 @@ def _fit_batch(args) -> int:
     options = _fit_options(args)
     if args.plot:
         os.makedirs(args.plot, exist_ok=True)
-    objects, stems = [], {}
+    objects, stems, done = [], {}, []
 
     def on_row(row, res):
+        done.append(row)
         if res is not None and args.plot:
             stem = os.path.splitext(os.path.basename(row["file"]))[0]
             stems[stem] = stems.get(stem, 0) + 1
@@ -109,13 +110,17 @@ def _fit_batch(args) -> int:
     sink = CsvRows(args.out, args.free) if args.out else None
     timer = _compiling_notice() if len(args.files) == 1 else None
     start = time.perf_counter()
+    interrupted = False
     with contextlib.ExitStack() as stack:
         if timer is not None:
             stack.callback(timer.cancel)
         if sink is not None:
             stack.enter_context(sink)
-        rows = fit_files(args.files, args.L0, params, pixel_size_um=args.pixel_size,
-                         on_row=on_row, **options)
+        try:
+            rows = fit_files(args.files, args.L0, params, pixel_size_um=args.pixel_size,
+                             on_row=on_row, **options)
+        except KeyboardInterrupt:  # the finished rows are reported (and were written)
+            rows, interrupted = done, True
     failed = sum(1 for r in rows if r["error"])
     unconverged = sum(1 for r in rows if not r["error"] and not r["converged"])
     inadequate = sum(1 for r in rows if not r["error"] and not r["adequate"])
@@ -127,6 +132,10 @@ def _fit_batch(args) -> int:
           f"{len(rows) - failed} fitted ({unconverged} not converged, {inadequate} not "
           f"adequate), {failed} failed" + (f"; rows in {args.out}" if args.out else ""),
           file=sys.stderr)
+    if interrupted:
+        print(f"antherjax: interrupted after {len(rows)} of {len(args.files)} files",
+              file=sys.stderr)
+        return 130
     return 2 if failed else (3 if unconverged else 0)
 
 
@@ -200,6 +209,10 @@ def cmd_posterior(args) -> int:
             print(f"warning: {note}")
         if args.plot:
             print(f"plot          {args.plot}")
+    if post.interrupted:  # the draws finished before Ctrl-C were summarised above
+        print(f"antherjax: interrupted; the summary is of the first {post.draws} draws of "
+              "each chain, finished before Ctrl-C", file=sys.stderr)
+        return 130
     return 0
 
 

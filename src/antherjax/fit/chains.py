@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import NamedTuple
 
 import jax
@@ -129,13 +129,21 @@ def draw(key, state, step_size, inv_mass, target, frame, free, spec, n_draws):
 
 class ChainDraws(NamedTuple):
     """Draws of every chain: `positions` (chains, draws, d) in η, `divergent`, `leapfrog`,
-    `acceptance` (chains, draws), and each chain's adapted `step_size` (chains,)."""
+    `acceptance` (chains, draws), each chain's adapted `step_size` (chains,), and whether the
+    run was `interrupted` (then every chain has the draws of the chunks all chains finished)."""
 
     positions: np.ndarray
     divergent: np.ndarray
     leapfrog: np.ndarray
     acceptance: np.ndarray
     step_size: np.ndarray
+    interrupted: bool = False
+
+
+#: Seconds between the main thread's checks for Ctrl-C while the chains run. A wait with no
+#: timeout would still be interrupted by a real SIGINT, but a poll also wakes it for an
+#: interrupt raised from another thread (`_thread.interrupt_main`), as the test does.
+POLL_S = 0.2
 
 
 def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup: int,
@@ -149,35 +157,51 @@ def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup:
 
     **Returns:** a [`antherjax.fit.chains.ChainDraws`][] of the first `draws` draws.
 
-    An exception in a chain (or KeyboardInterrupt here) stops the others at their next chunk
-    and is raised.
+    An exception in a chain stops the others at their next chunk and is raised. A
+    KeyboardInterrupt (Ctrl-C) stops every chain at its next chunk too; the chunks that all
+    chains finished are then returned, marked `interrupted` (a chunk runs to its end: a
+    compiled call cannot be stopped midway). If some chain had not finished a chunk, or a
+    second Ctrl-C comes while the chains finish theirs, the KeyboardInterrupt is raised.
     """
     chains = len(starts)
     size = min(chunk, draws)
     stop = threading.Event()
     lock = threading.Lock()
+    eps = [None] * chains
+    done = [[] for _ in range(chains)]  # each chain's finished chunks, kept for an interrupt
 
     def one(i):
-        state, eps, imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec, warmup)
-        outs = []
+        state, eps[i], imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec,
+                                     warmup)
         for keys in chunk_keys:
             if stop.is_set():
-                return None
-            state, out = draw(keys[i], state, eps, imm, target, frame, free, spec, size)
-            outs.append(jax.tree_util.tree_map(np.asarray, out))
+                return
+            state, out = draw(keys[i], state, eps[i], imm, target, frame, free, spec, size)
+            done[i].append(jax.tree_util.tree_map(np.asarray, out))
             if bar is not None:
                 with lock:
                     bar.update(size)
-        return float(eps), [np.concatenate(parts)[:draws] for parts in zip(*outs)]
 
     workers = max(1, min(chains, os.cpu_count() or 1))
+    interrupted = False
     with ThreadPoolExecutor(workers, thread_name_prefix="antherjax-chain") as pool:
         futures = [pool.submit(one, i) for i in range(chains)]
         try:
-            results = [f.result() for f in futures]
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, POLL_S, FIRST_EXCEPTION)
+                for f in finished:
+                    f.result()  # a chain's error, raised as soon as it happens
+        except KeyboardInterrupt:
+            stop.set()
+            interrupted = True
+            wait(futures)  # the chains finish the chunk they are in
         except BaseException:
             stop.set()
             raise
-    eps = np.array([r[0] for r in results])
-    pos, div, steps, acc = (np.stack([r[1][j] for r in results]) for j in range(4))
-    return ChainDraws(pos, div, steps, acc, eps)
+    kept = min(len(d) for d in done)
+    if interrupted and not kept:
+        raise KeyboardInterrupt
+    parts = [[np.concatenate(arrays)[:draws] for arrays in zip(*d[:kept])] for d in done]
+    pos, div, steps, acc = (np.stack([p[j] for p in parts]) for j in range(4))
+    return ChainDraws(pos, div, steps, acc, np.array([float(e) for e in eps]), interrupted)

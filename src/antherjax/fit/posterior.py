@@ -163,7 +163,8 @@ class Posterior(eqx.Module):
     `noise_um` (σ), `priors` (dict name → `Prior`), `laplace` (dict name → (value, stderr)
     of the point fit), `step_size`, `leapfrog_per_draw`, `acceptance`, `model_error` (largest
     |Δ log-likelihood| between the fixed-grid and the exact adaptive wall at checked draws),
-    `warnings`, and `fit` (the point fit, a `FitResult`).
+    `warnings`, `fit` (the point fit, a `FitResult`), and `interrupted` (True when Ctrl-C
+    stopped the chains early: `draws` is then what they had finished, and `warnings` says so).
     """
 
     names: tuple
@@ -186,6 +187,7 @@ class Posterior(eqx.Module):
     model_error: float
     warnings: tuple
     fit: object
+    interrupted: bool = False
 
     def to_dict(self) -> dict:
         return {
@@ -207,6 +209,7 @@ class Posterior(eqx.Module):
             "acceptance": self.acceptance,
             "model_error": self.model_error,
             "warnings": list(self.warnings),
+            "interrupted": self.interrupted,
         }
 
     def plot(self, path: str | None = None, *, fig=None):
@@ -360,6 +363,15 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     return Setup(target, theta0, fast, exact, float(noise_um))
 
 
+def inadequacy(fit) -> str:
+    """The reason a point fit is not adequate, for a one-line message: the stretch check's
+    warning when there is one (wrong units or a wrong L0 is what a user can fix first),
+    else the first warning."""
+    ws = list(fit.warnings)
+    units = [w for w in ws if "wrong units" in w]
+    return (units or ws or ["see its warnings"])[0]
+
+
 def sample_posterior(
     outline,
     L0_um: float,
@@ -402,6 +414,9 @@ def sample_posterior(
 
     **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100 and a
     posterior pressed against its prior's bounds are reported in `warnings` (and warned).
+    Ctrl-C while the chains draw stops them at the end of their chunk and returns the draws
+    they finished (`interrupted`, and a warning); during the warm-up it raises
+    KeyboardInterrupt.
     """
     t_start = time.perf_counter()
     fmap = FreeMap.of(free)
@@ -429,8 +444,13 @@ def sample_posterior(
     if not fit.converged:
         raise ConvergenceError(f"the point fit did not converge ({fit.message}); "
                                "no posterior without a start")
-    target, theta0, fast, exact, noise_um = posterior_setup(
-        outline, float(L0_um), params, fit, fmap, priors, weights, noise_um, n_steps)
+    try:
+        target, theta0, fast, exact, noise_um = posterior_setup(
+            outline, float(L0_um), params, fit, fmap, priors, weights, noise_um, n_steps)
+    except (ParameterError, ConvergenceError) as err:
+        if fit.adequate:
+            raise
+        raise type(err)(f"{err}; the point fit is not adequate: {inadequacy(fit)}") from None
     v0, _ = value_and_grad_batch(jnp.asarray(theta0)[None], target, fmap, fast)
     if not np.isfinite(float(v0[0])):
         raise ConvergenceError("the fixed-case likelihood is not finite at the point fit "
@@ -463,7 +483,8 @@ def sample_posterior(
     finally:
         if bar is not None:
             bar.close()
-    pos, div, steps, acc, eps = got
+    pos, div, steps, acc, eps, interrupted = got
+    asked, draws = draws, pos.shape[1]  # fewer than asked after a Ctrl-C
     pos = theta0 + pos @ chol.T  # back from the whitened coordinates
     # Back to fit coordinates, then natural units.
     zs = np.asarray(jax.vmap(lambda th: to_z(th, target, fmap.size))(
@@ -487,9 +508,12 @@ def sample_posterior(
             model_error = float(np.max(np.abs(ll_exact[good] - ll_fast[good])))
     n_div = int(div.sum())
     notes = []
+    if interrupted:
+        notes.append(f"interrupted (Ctrl-C) after {draws} of {asked} draws a chain: the summary "
+                     "is of those draws")
     if not fit.adequate:  # the draws are then of a model that does not describe the outline
-        why = fit.warnings[0] if fit.warnings else "see its warnings"
-        notes.append(f"the point fit this posterior starts from is not adequate ({why}): the "
+        notes.append(f"the point fit this posterior starts from is not adequate "
+                     f"({inadequacy(fit)}): the "
                      "draws describe a model that does not fit this outline")
     if n_div:
         notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
@@ -523,7 +547,7 @@ def sample_posterior(
         noise_um=float(noise_um), priors=priors, laplace=laplace,
         step_size=tuple(float(v) for v in np.asarray(eps)),
         leapfrog_per_draw=float(steps.mean()), acceptance=float(acc.mean()),
-        model_error=model_error, warnings=tuple(notes), fit=fit,
+        model_error=model_error, warnings=tuple(notes), fit=fit, interrupted=interrupted,
     )
 
 
