@@ -162,6 +162,37 @@ def test_an_inadequate_point_fit_is_named_in_the_warnings(synthetic, lily):
 
 
 @pytest.mark.slow
+def test_draws_the_exact_wall_excludes_are_flagged(synthetic, lily, monkeypatch):
+    # The check re-evaluates draws with the exact wall; a draw finite on the fixed grid but
+    # −∞ there (no admissible equilibrium of the case) is the worst disagreement, not one
+    # to leave out of model_error. Simulated: the exact wall refuses every third checked draw.
+    from antherjax.fit import posterior as post_mod
+    from antherjax.fit.curve import WallSpec
+
+    real = post_mod.ll_batch
+    calls = []
+
+    def refusing(z, target, fmap, spec):
+        v = np.array(real(z, target, fmap, spec))
+        if isinstance(spec, WallSpec) and len(v) > 1:  # the check, not σ's single point
+            v[::3] = -np.inf
+            calls.append(len(v))
+        return v
+
+    monkeypatch.setattr(post_mod, "ll_batch", refusing)
+    out, fit = synthetic
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=250,
+                                   chains=2, warmup=150, seed=2, fit=fit)
+    assert calls == [40]
+    assert post.model_error == np.inf and post.to_dict()["model_error"] is None
+    json.dumps(post.to_dict(), allow_nan=False)
+    assert any(w.startswith("14 of 40 checked draws lie where the exact wall has no "
+                            "admissible case II") for w in post.warnings)
+
+
+@pytest.mark.slow
 def test_a_refused_start_names_why_the_point_fit_is_not_adequate(synthetic, lily):
     import dataclasses
 

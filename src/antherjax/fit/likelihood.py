@@ -12,7 +12,7 @@ cost 13 ms on this CPU (measured; mostly loop and gather overhead at these sizes
   then the free tail beyond s_c, a circular arc in closed form); case III is the closed-form
   arc. No step-size switching, so the log density and its gradient are consistent, as
   Hamiltonian Monte Carlo needs;
-- Newton ([`newton_root`][antherjax.fit.likelihood.newton_root]) runs a fixed number of steps
+- Newton ([`newton_root`][antherjax.fit.likelihood.newton_root]) runs until its step is small
   from the fit's anchored first-order guess u_a + S(p − p_a) plus one first-order correction,
   with closed-form 2×2/3×3 solves, and an implicit tangent (not a differentiated loop);
 - each point's distance is its exact projection onto the cubic Hermite curve through the RK4
@@ -42,11 +42,18 @@ from .free import FreeMap
 from .geometry import signed_distance, to_model_frame
 
 #: Newton on the fixed-grid problem ([`newton_root`][antherjax.fit.likelihood.newton_root]):
-#: `max_newton` full steps from the anchor's first-order guess (its error, ~1e-4 in the
-#: posterior, is squared by each), then a first-order correction, accepted while that last
-#: correction is below `newton_tol` (so the error left, O(tol²), is far below rounding of the
-#: distances). Case III's closed-form wall ignores it.
-FAST_NUMERICS = Numerics(newton_tol=1e-6, max_newton=3)
+#: full steps from the anchor's first-order guess until a step is below `NEWTON_STOP` (at most
+#: `max_newton`), then a first-order correction, accepted while that last correction is below
+#: `newton_tol` (so the error left, O(tol²), is far below rounding of the distances). Case
+#: III's closed-form wall ignores it.
+FAST_NUMERICS = Numerics(newton_tol=1e-6, max_newton=12)
+#: A Newton step below this ends the loop: the next (the final evaluation's correction) is
+#: then ≈ C·1e-10, and the error after it O(1e-20). Why a loop and not a fixed count: the
+#: first-order guess's error grows as |p − p_a|², and with 3 fixed steps (before 2026-12-19)
+#: the solve failed 0.25–0.35 in λ0⁺ along the demo walls' λ0⁺–Φ ridge from the point fit
+#: (0.1–0.15 on the curled wall), inside the posterior's reach: the log density fell to −∞
+#: there, truncating the posterior and counting as divergences.
+NEWTON_STOP = 1e-5
 #: Segments of the free tail of a case I wall (s_c → 1; a circular arc, exact in closed form).
 TAIL_SEGMENTS = 8
 #: RK4 steps unrolled per loop iteration (XLA fuses an unrolled stretch into few kernels).
@@ -115,13 +122,20 @@ def _value_and_jac_u(u, p, static):
 
 
 def _newton_solve(static, u0, p):
-    """`max_newton` Newton steps from `u0`, then the last evaluation with its Jacobians in both
-    u and p (one pass): ((r, path), ((∂_u r, ∂_p r), (∂_u path, ∂_p path)), u)."""
-    def step(u, _):
-        (r, _), (jr, _) = _value_and_jac_u(u, p, static)
-        return u - small_solve(jr, r), None
+    """Newton steps from `u0` until one is below `NEWTON_STOP` (at most `max_newton`; a NaN
+    step ends the loop too), then the last evaluation with its Jacobians in both u and p (one
+    pass): ((r, path), ((∂_u r, ∂_p r), (∂_u path, ∂_p path)), u)."""
+    def more(carry):
+        _, size, k = carry
+        return (size > NEWTON_STOP) & (k < static[-1].max_newton)
 
-    u, _ = jax.lax.scan(step, u0, None, length=static[-1].max_newton)
+    def step(carry):
+        u, _, k = carry
+        (r, _), (jr, _) = _value_and_jac_u(u, p, static)
+        du = small_solve(jr, r)
+        return u - du, jnp.max(jnp.abs(du)), k + 1
+
+    u, _, _ = jax.lax.while_loop(more, step, (u0, jnp.asarray(jnp.inf, u0.dtype), 0))
     jac, val = jax.jacfwd(lambda uu, pp: _twice(shoot_path(uu, pp, static)), argnums=(0, 1),
                           has_aux=True)(u, p)
     return val, jac, u
@@ -129,8 +143,9 @@ def _newton_solve(static, u0, p):
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
 def newton_root(static, u0, p):
-    """The fixed-grid equilibrium from the guess `u0` (not differentiated): `max_newton` Newton
-    steps (a `lax.scan`, no while loop), then one more Newton correction applied to first
+    """The fixed-grid equilibrium from the guess `u0` (not differentiated): Newton steps until
+    one is below `NEWTON_STOP` (a while loop: each chain runs in its own thread, so no chain
+    waits for another's iterations), then one more Newton correction applied to first
     order, u + δ and path + ∂path/∂u δ with δ = −(∂_u R)⁻¹ R, whose error is O(|δ|²) and so
     needs no further integration. **Returns:** (u, path, |δ|_max); the caller accepts the
     solve where |δ| is small. The tangent is the implicit one, u̇ = −(∂_u R)⁻¹ ∂_p R ṗ (as

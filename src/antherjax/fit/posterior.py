@@ -162,7 +162,8 @@ class Posterior(eqx.Module):
     (matrix over `names`), `divergences`, `draws`, `chains`, `warmup`, `case`, `time_s`,
     `noise_um` (σ), `priors` (dict name → `Prior`), `laplace` (dict name → (value, stderr)
     of the point fit), `step_size`, `leapfrog_per_draw`, `acceptance`, `model_error` (largest
-    |Δ log-likelihood| between the fixed-grid and the exact adaptive wall at checked draws),
+    |Δ log-likelihood| between the fixed-grid and the exact adaptive wall at checked draws;
+    inf where a checked draw has no admissible exact equilibrium, None in the JSON),
     `warnings`, `fit` (the point fit, a `FitResult`), and `interrupted` (True when Ctrl-C
     stopped the chains early: `draws` is then what they had finished, and `warnings` says so).
     """
@@ -207,7 +208,8 @@ class Posterior(eqx.Module):
             "step_size": list(self.step_size),
             "leapfrog_per_draw": self.leapfrog_per_draw,
             "acceptance": self.acceptance,
-            "model_error": self.model_error,
+            # JSON has no inf or NaN: None (the warnings say why where it is inf)
+            "model_error": self.model_error if math.isfinite(self.model_error) else None,
             "warnings": list(self.warnings),
             "interrupted": self.interrupted,
         }
@@ -497,7 +499,7 @@ def sample_posterior(
     flat = np.stack([samples[nm].ravel() for nm in fmap.names])
     corr = np.atleast_2d(np.corrcoef(flat)) if fmap.size > 1 else np.ones((1, 1))
 
-    model_error = math.nan
+    model_error, outside = math.nan, 0
     if check:
         idx = np.linspace(0, chains * draws - 1, min(check, chains * draws)).astype(int)
         zc = jnp.asarray(zs.reshape(-1, d)[idx])
@@ -506,6 +508,11 @@ def sample_posterior(
         good = np.isfinite(ll_exact) & np.isfinite(ll_fast)
         if good.any():
             model_error = float(np.max(np.abs(ll_exact[good] - ll_fast[good])))
+        # a draw is finite on the fixed grid; where the exact wall has no admissible
+        # equilibrium there, the fast wall has let the chains into a region the model excludes
+        outside = int(np.sum(~np.isfinite(ll_exact) & np.isfinite(ll_fast)))
+        if outside:
+            model_error = math.inf
     n_div = int(div.sum())
     notes = []
     if interrupted:
@@ -532,7 +539,11 @@ def sample_posterior(
         if min(pos_lo, pos_hi) < 0.02 * span:
             notes.append(f"the posterior of {nm} reaches its prior bound ({pr.low:g}:{pr.high:g}): "
                          "the data do not bound it there, the prior does")
-    if math.isfinite(model_error) and model_error > 0.5:
+    if model_error == math.inf:
+        notes.append(f"{outside} of {len(idx)} checked draws lie where the exact wall has no "
+                     f"admissible case {fit.case} equilibrium: the fixed-grid wall admits what "
+                     "the model does not; raise n_steps")
+    elif model_error > 0.5:
         notes.append(f"the fixed-grid wall differs from the exact one by {model_error:.2g} in "
                      "log-likelihood at checked draws: raise n_steps")
     for note in notes:
