@@ -14,6 +14,7 @@ from antherjax.fit import chains
 from antherjax.fit.chains import DependencyError, import_blackjax, run_chains
 from antherjax.fit.free import FreeMap
 from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
+from antherjax.fit.ridge import make_frame
 
 L0 = 2000.0
 WARMUP, DRAWS, CHUNK = 40, 20, 10
@@ -32,8 +33,7 @@ def density(lily, lily_transitions):
     fmap = FreeMap.of(("lambda_plus", "phi"))
     fit = aj.fit_outline(out, L0, lily, free=fmap.names, cases=(eq.case,))
     s = posterior_setup(out, L0, lily, fit, fmap, parse_priors(fmap, None))
-    chol = np.linalg.cholesky(laplace_cov(s.theta0, s.target, fmap, s.fast))
-    frame = (jnp.asarray(s.theta0), jnp.asarray(chol))
+    frame = make_frame(s.theta0, laplace_cov(s.theta0, s.target, fmap, s.fast), s.target, fmap)
     keys = jax.random.split(jax.random.PRNGKey(7), 3)
     warm = np.asarray(jax.random.split(keys[0], 2))
     chunk_keys = np.stack([np.asarray(jax.random.split(k, 2))

@@ -45,18 +45,6 @@ def test_log_density_gradient_matches_finite_differences(setup, offset):
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6 * np.max(np.abs(g)))
 
 
-def along_ridge(s, fmap, d_lambda):
-    """The sampler's position moved by `d_lambda` in λ0⁺ along the ridge Φ(λ0⁺ − λ0⁻) =
-    const of the point fit (the direction the shape does not fix), placement kept."""
-    from antherjax.fit.likelihood import from_z, to_z
-
-    z = np.asarray(to_z(s.theta0, s.target, fmap.size))
-    lp, phi = np.exp(z[:2])
-    lp2 = lp + d_lambda
-    z2 = np.concatenate([np.log([lp2, phi * (lp - 1.0) / (lp2 - 1.0)]), z[2:]])
-    return from_z(z2, np.asarray(s.target.offset), np.asarray(s.target.width), fmap.size)
-
-
 #: Moves in λ0⁺ along the ridge, per case (s.exact.case). Cases I and II: where a fixed 3
 #: Newton steps failed. Case III (closed form, no Newton) from 1.3 can go less far before
 #: λ0⁺ nears λ0⁻ = 1 and Φ leaves its prior.
@@ -70,10 +58,11 @@ def test_the_wall_is_solved_far_along_the_ridge(setup, far):
     # divergences), as it did inside the reach of the demo walls' posteriors. The fixed-grid
     # log-likelihood must be finite and agree with the exact adaptive wall's.
     from antherjax.fit.likelihood import ll_batch, to_z
+    from antherjax.fit.ridge import along_ridge
 
     s = setup
     fmap = FreeMap.of(("lambda_plus", "phi"))
-    theta = along_ridge(s, fmap, RIDGE_MOVES[s.exact.case][far])
+    theta = along_ridge(s.theta0, s.target, fmap, RIDGE_MOVES[s.exact.case][far])
     assert np.all(np.isfinite(theta))  # inside the prior
     z = to_z(theta, s.target, fmap.size)[None]
     fast = float(ll_batch(z, s.target, fmap, s.fast)[0])

@@ -125,7 +125,7 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
     for name, value in truth.items():
         s = post.summary[name]
         assert abs(s["mean"] - value) < 3 * s["sd"], (name, s)
-        # The curved λ0⁺–Φ ridge mixes slowly (ESS ≈ 115 of 2000 measured): R-hat, ESS > 50.
+        # The λ0⁺–Φ ridge (ESS ≈ 500 of 2000 measured, 2026-12-20): R-hat, ESS > 50.
         assert s["rhat"] < 1.05 and s["ess"] > 50, (name, s)
         assert s["q05"] < s["q50"] < s["q95"]
     assert post.divergences <= 4
@@ -144,6 +144,28 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
     assert phi.min() > 0.98 * fit.values["phi"] and phi.max() < 1.02 * fit.values["phi"]
     assert narrow.summary["lambda_plus"]["sd"] < 0.5 * post.summary["lambda_plus"]["sd"]
     assert narrow.priors["phi"].low == pytest.approx(0.98 * fit.values["phi"])
+
+
+@pytest.mark.slow
+def test_the_curled_walls_ridge_mixes(lily):
+    # The curled demo wall's λ0⁺–Φ ridge runs from λ0⁺ ≈ 1.75 to the prior bound 2, narrow
+    # (sd of log Φ(λ0⁺ − λ0⁻) 0.003) and curved in the sampler's logit coordinates: with the
+    # Laplace metric alone the two chains stayed in different stretches of it (R-hat 1.5–2.6,
+    # ESS 1–2 of 2000 draws in seeds 0–2). Sheared straight (fit.ridge), they agree.
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    out = aj.read_outline(root / "data/demo/lily_curled_case_i.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=500,
+                                   chains=2, seed=0)
+    assert post.case == "I"
+    for name in post.names:
+        s = post.summary[name]
+        assert s["rhat"] < 1.05 and s["ess"] > 100, (name, s)
+    lam = post.samples["lambda_plus"]
+    assert lam.max() > 1.95 and lam.min() < 1.8  # both ends of the ridge are reached
 
 
 @pytest.mark.slow

@@ -1,8 +1,9 @@
 r"""NUTS chains of the posterior ([`antherjax.sample_posterior`][]): window adaptation and
 draws, one thread per chain.
 
-**Coordinates.** The chains run in coordinates whitened by the point fit's Laplace
-covariance, θ = θ₀ + Lη ([`antherjax.fit.chains.whitened`][]).
+**Coordinates.** The chains run in coordinates in which the λ0⁺–Φ ridge is straight and
+the point fit's Laplace covariance is the identity ([`antherjax.fit.ridge`][],
+[`antherjax.fit.chains.whitened`][]).
 
 **Why a thread per chain, not `vmap`.** Under `vmap` the chains advance in lock-step: every
 NUTS step costs the longer of their trajectories, and a chain whose adapted step size came
@@ -19,7 +20,8 @@ to ≈ 0.01–0.03 and an uncapped NUTS tree grows to 255–1023 leapfrog steps 
 set, so its trees are capped at 2⁶ − 1 steps. The slow windows, which estimate the
 covariance, and the draws are not capped (BlackJAX's default, 2¹⁰ − 1): capping them too
 made the adapted step size of walls whose posterior runs along a narrowing ridge to a prior
-bound (the open demo wall) 3× larger, and their chains stayed out of its narrow end.
+bound (the open demo wall) 3× larger, and their chains stayed out of its narrow end (both
+measured before the ridge was sheared straight, [`antherjax.fit.ridge`][]).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ import numpy as np
 from ..cache import program
 from ..errors import AntherError
 from .likelihood import make_log_density
+from .ridge import position
 
 #: Tree depth (doublings) of NUTS in the first adaptation window: at most 2⁶ − 1 = 63
 #: leapfrog steps a step there (module docstring; measured in docs/fitting.md).
@@ -57,8 +60,9 @@ def import_blackjax():
 
 
 def whitened(target, free, spec, frame):
-    r"""The log density in whitened coordinates η, θ = θ₀ + Lη (`frame` = (θ₀, L), L the
-    Cholesky factor of the Laplace covariance; the Jacobian is constant).
+    r"""The log density in whitened coordinates η: θ = S⁻¹(φ₀ + Lη) (`frame`, a
+    [`Frame`][antherjax.fit.ridge.Frame]: S the shear that straightens the λ0⁺–Φ ridge, unit
+    Jacobian; L the Cholesky factor of the Laplace covariance; the Jacobian is constant).
 
     Why: the posterior's standard deviations span four orders of magnitude (1e-4 in the
     placement, 1 along the λ0⁺–Φ ridge, in the sampler's coordinates), and BlackJAX's window
@@ -67,8 +71,7 @@ def whitened(target, free, spec, frame):
     needed ≈ 50–100 leapfrog steps a draw; in η every direction is O(1) and the shrinkage is
     harmless."""
     logdensity, _ = make_log_density(target, free, spec)
-    theta0, chol = frame
-    return lambda eta: logdensity(theta0 + chol @ eta)
+    return lambda eta: logdensity(position(eta, frame, target, free))
 
 
 def schedule(n_warmup: int) -> tuple[np.ndarray, int]:

@@ -29,9 +29,10 @@ function of an array (ours is a custom-gradient JAX function through the shootin
 without a model DSL. Each chain runs in its own thread, so chains use separate cores and none
 waits for another's trajectories ([`antherjax.fit.chains`][]). Window adaptation (step size
 and a dense mass matrix; the first window's NUTS trees capped at 63 leapfrog steps) starts
-from the Laplace approximation at the point fit,
-whose covariance already aligns the mass matrix with the λ0⁺–Φ ridge; the chains start at the
-point fit jittered by that covariance (so R-hat means something). Diagnostics:
+from the Laplace approximation at the point fit, in coordinates where the λ0⁺–Φ ridge is a
+straight line (a unit-Jacobian shear, [`antherjax.fit.ridge`][]: a constant metric cannot
+follow a curved ridge) and that covariance is the identity; the chains start at the point fit
+jittered by that covariance (so R-hat means something). Diagnostics:
 `blackjax.diagnostics` split R-hat and ESS; divergences are counted and warned about.
 """
 
@@ -61,6 +62,7 @@ from .likelihood import (
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
+from .ridge import make_frame, positions
 
 #: Default priors, (kind, low, high) in natural units. From the paper's Tables 1 and 2
 #: (data/table1_dimensional.csv, data/table2_dimensionless.csv): λ0⁺ over the Fig. 2 sweep
@@ -463,11 +465,11 @@ def sample_posterior(
     k_start, k_warm, k_draw = jax.random.split(key, 3)
     if cov is None:
         cov = np.diag((1e-3 * (1.0 + np.abs(theta0))) ** 2)
-    chol = np.linalg.cholesky(cov)
-    frame = (jnp.asarray(theta0), jnp.asarray(chol))
+    frame = make_frame(theta0, cov, target, fmap)
+    to_theta = lambda etas: positions(etas, frame, target, fmap)  # noqa: E731
     # The starts, jittered by the Laplace covariance, are standard normal in η.
     etas = np.asarray(jax.random.normal(k_start, (chains, d)))
-    vs, _ = value_and_grad_batch(jnp.asarray(theta0 + etas @ chol.T), target, fmap, fast)
+    vs, _ = value_and_grad_batch(to_theta(jnp.asarray(etas)), target, fmap, fast)
     etas = np.where(np.isfinite(np.asarray(vs))[:, None], etas, 0.0)
     n_chunks = -(-draws // chunk)
     chunk_keys = np.stack([np.asarray(jax.random.split(k, chains))
@@ -487,10 +489,9 @@ def sample_posterior(
             bar.close()
     pos, div, steps, acc, eps, interrupted = got
     asked, draws = draws, pos.shape[1]  # fewer than asked after a Ctrl-C
-    pos = theta0 + pos @ chol.T  # back from the whitened coordinates
-    # Back to fit coordinates, then natural units.
+    # Back from the whitened coordinates to fit coordinates, then natural units.
     zs = np.asarray(jax.vmap(lambda th: to_z(th, target, fmap.size))(
-        jnp.asarray(pos.reshape(-1, d)))).reshape(chains, draws, d)
+        to_theta(jnp.asarray(pos.reshape(-1, d))))).reshape(chains, draws, d)
     kk = fmap.size
     nat = np.where(np.asarray(fmap.log)[None, None, :], np.exp(np.where(
         np.asarray(fmap.log)[None, None, :], zs[..., :kk], 0.0)), zs[..., :kk])

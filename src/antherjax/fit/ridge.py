@@ -1,0 +1,135 @@
+r"""The posterior sampler's coordinates: the λ0⁺–Φ ridge straightened, then whitened.
+
+A wall's shape fixes its curvature κ̃0 + Φ(λ0⁺ − λ0⁻)/(1 + β) far better than Φ and λ0⁺
+apart, so with both free the posterior is a long, narrow ridge on which
+
+$$m = \log\Phi + \log|\lambda_0^+ - \lambda_0^-| - \log(1 + \beta)$$
+
+is nearly constant (on the curled and open demo walls m varies by sd 0.003–0.007 while λ0⁺
+ranges over 0.2–0.5; measured on their posterior draws). In the sampler's logit coordinates θ
+([`antherjax.fit.likelihood.to_z`][]) that ridge is curved, and no constant metric follows
+a curved ridge: the adapted step size is set by its narrow width where it bends, and NUTS
+needs 30–330 leapfrog steps a draw to travel its length.
+
+So the chains run in φ = S(θ), a shear of the Φ coordinate alone,
+
+$$\varphi_\Phi = \theta_\Phi - g(\theta_{\setminus\Phi}),$$
+
+where g is θ_Φ on the ridge through the point fit (m = m₀) at the other coordinates; every
+other entry is unchanged. A shear has unit Jacobian whatever g is, so the posterior density
+is the same function, with no Jacobian term: only the geometry the sampler meets changes,
+and the ridge becomes the straight line φ_Φ ≈ 0. Then φ = φ₀ + Lη, L the Cholesky factor of
+the point fit's Laplace covariance carried to φ (JΣJᵀ, J = ∂S/∂θ at θ₀): the chains' η is
+O(1) in every direction (see [`antherjax.fit.chains.whitened`][]).
+
+Where the ridge leaves Φ's prior interval (or λ0⁺ crosses λ0⁻, where it has no point), g is
+held at the interval's logit ±`LOGIT_CLIP`: the map stays a bijection and continuous; the
+posterior has no mass there. The shear is off (S = identity) unless λ0⁺ and Φ are both
+free, and where the point fit has λ0⁺ = λ0⁻.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..cache import program
+from .free import NAMES, FreeMap
+from .likelihood import Target, from_z, to_z
+
+#: g's range: θ_Φ = ±this is Φ at 10⁻⁹ of its prior interval from a bound, where the
+#: posterior's density (the logit Jacobian, ≈ e^{−|θ|}) is negligible.
+LOGIT_CLIP = 20.0
+_PHI, _BETA, _LMINUS, _LPLUS = (NAMES.index(n) for n in ("phi", "beta", "lambda_minus",
+                                                          "lambda_plus"))
+
+
+class Frame(NamedTuple):
+    """The map from the chains' η to the position θ (a pytree, see the module docstring)."""
+
+    phi0: jax.Array  # S(θ₀)
+    chol: jax.Array  # L, the Cholesky factor of the Laplace covariance in φ
+    m0: jax.Array  # m at the point fit
+    side: jax.Array  # sign(λ0⁺ − λ0⁻) at the point fit; 0 turns the shear off
+
+
+def sheared(free: FreeMap) -> bool:
+    """Whether the shear applies: λ0⁺ and Φ both free."""
+    return "lambda_plus" in free.names and "phi" in free.names
+
+
+def ridge_log_curvature(theta, target: Target, free: FreeMap):
+    """(m, sign(λ0⁺ − λ0⁻)) at the position θ (traceable)."""
+    p = free.set(target.p_base, to_z(theta, target, free.size))
+    d = p[_LPLUS] - p[_LMINUS]
+    return (jnp.log(p[_PHI]) + jnp.log(jnp.abs(d)) - jnp.log1p(p[_BETA]), jnp.sign(d))
+
+
+def ridge_phi(theta, target: Target, free: FreeMap, m0, side):
+    """g: θ_Φ on the ridge m = m₀ at θ's other coordinates (θ's own Φ entry is not read)."""
+    k = free.names.index("phi")
+    p = free.set(target.p_base, to_z(theta, target, free.size))
+    d = jnp.maximum(side * (p[_LPLUS] - p[_LMINUS]), 1e-300)  # beyond λ0⁻: Φ → ∞, clipped
+    log_phi = m0 + jnp.log1p(p[_BETA]) - jnp.log(d)
+    q = (log_phi - target.offset[k]) / target.width[k]
+    q = jnp.clip(q, jax.nn.sigmoid(-LOGIT_CLIP), jax.nn.sigmoid(LOGIT_CLIP))
+    return jnp.where(side != 0, jnp.log(q) - jnp.log1p(-q), 0.0)
+
+
+def shear(theta, frame_or_m0, target: Target, free: FreeMap, inverse: bool = False):
+    """S(θ) (or S⁻¹(φ) with `inverse`); `frame_or_m0` a `Frame` or (m₀, side)."""
+    if not sheared(free):
+        return theta
+    m0, side = ((frame_or_m0.m0, frame_or_m0.side) if isinstance(frame_or_m0, Frame)
+                else frame_or_m0)
+    k = free.names.index("phi")
+    g = ridge_phi(theta, target, free, m0, side)
+    return theta.at[k].add(g if inverse else -g)
+
+
+def position(eta, frame: Frame, target: Target, free: FreeMap):
+    """θ of the chains' coordinates η: S⁻¹(φ₀ + Lη) (traceable; unit-determinant up to L)."""
+    return shear(frame.phi0 + frame.chol @ eta, frame, target, free, inverse=True)
+
+
+@program("posterior-positions", static_argnums=(3,))
+def positions(etas, frame: Frame, target: Target, free: FreeMap):
+    """θ of each row of `etas` (see [`position`][antherjax.fit.ridge.position])."""
+    return jax.vmap(lambda eta: position(eta, frame, target, free))(etas)
+
+
+@program("posterior-shear", static_argnums=(2,))
+def _shear_at(theta0, target: Target, free: FreeMap):
+    if sheared(free):
+        m0, side = ridge_log_curvature(theta0, target, free)
+    else:
+        m0, side = jnp.zeros(()), jnp.zeros(())
+    fwd = lambda th: shear(th, (m0, side), target, free)  # noqa: E731
+    return fwd(theta0), jax.jacfwd(fwd)(theta0), m0, side
+
+
+def make_frame(theta0, cov, target: Target, free: FreeMap) -> Frame:
+    """The frame at the point fit θ₀ with its Laplace covariance `cov` (in θ) (host)."""
+    phi0, jac, m0, side = _shear_at(jnp.asarray(theta0, dtype=float), target, free)
+    jac = np.asarray(jac)
+    cov_phi = jac @ np.asarray(cov) @ jac.T
+    chol = np.linalg.cholesky(0.5 * (cov_phi + cov_phi.T))
+    return Frame(phi0, jnp.asarray(chol), m0, side)
+
+
+def along_ridge(theta, target: Target, free: FreeMap, d_lambda: float) -> np.ndarray:
+    """The position θ moved by `d_lambda` in λ0⁺ along the ridge through it (m, the other
+    free parameters and the placement kept; host). Outside Φ's prior interval the result's
+    Φ entry is not finite."""
+    m, side = (float(v) for v in ridge_log_curvature(jnp.asarray(theta), target, free))
+    z = np.array(to_z(jnp.asarray(theta), target, free.size))
+    p = np.asarray(free.set(np.asarray(target.p_base), z))
+    lam = p[_LPLUS] + d_lambda
+    phi = np.exp(m) * (1.0 + p[_BETA]) / (side * (lam - p[_LMINUS]))
+    z[free.names.index("lambda_plus")] = np.log(lam)
+    with np.errstate(invalid="ignore"):
+        z[free.names.index("phi")] = np.log(phi)
+    return from_z(z, np.asarray(target.offset), np.asarray(target.width), free.size)

@@ -1,0 +1,88 @@
+"""The posterior sampler's coordinates (fit.ridge): the shear that straightens the λ0⁺–Φ
+ridge is a bijection with unit Jacobian (so the density the chains see is the posterior's,
+unchanged), makes the ridge a straight line, and stays finite where the ridge leaves the prior
+or λ0⁺ crosses λ0⁻; and the Cholesky frame maps the Laplace covariance to the identity."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import antherjax as aj
+from antherjax.fit.free import FreeMap
+from antherjax.fit.likelihood import from_z, to_z
+from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
+from antherjax.fit.ridge import (along_ridge, make_frame, position, positions,
+                                 ridge_log_curvature, shear)
+
+L0 = 2000.0
+FREE = FreeMap.of(("lambda_plus", "phi"))
+
+
+@pytest.fixture(scope="module")
+def setup(lily, lily_transitions):
+    out, eq = aj.synthetic_outline(lily, 1.5, L0, n=40, noise_um=2.0, rotation=0.3, seed=5,
+                                   transitions=lily_transitions)
+    fit = aj.fit_outline(out, L0, lily, free=FREE.names, cases=(eq.case,))
+    s = posterior_setup(out, L0, lily, fit, FREE, parse_priors(FREE, None))
+    cov = laplace_cov(s.theta0, s.target, FREE, s.fast)
+    return s, cov, make_frame(s.theta0, cov, s.target, FREE)
+
+
+def with_lambda(s, lam):
+    """θ₀ with λ0⁺ set to `lam` (Φ and the placement kept)."""
+    z = np.array(to_z(jnp.asarray(s.theta0), s.target, FREE.size))
+    z[0] = np.log(lam)
+    return from_z(z, np.asarray(s.target.offset), np.asarray(s.target.width), FREE.size)
+
+
+def test_the_shear_is_a_bijection_with_unit_jacobian(setup):
+    s, _, frame = setup
+    rng = np.random.default_rng(1)
+    # around the fit, far along λ0⁺, below λ0⁻ (no ridge there) and near λ0⁺'s prior bounds
+    thetas = [s.theta0 + rng.normal(size=s.theta0.shape) * [1.0, 1.0, 0.1, 0.01, 0.01]
+              for _ in range(4)] + [with_lambda(s, lam) for lam in (0.8, 1.0, 1.02, 1.95)]
+    fwd = lambda th: shear(th, frame, s.target, FREE)  # noqa: E731
+    for th in thetas:
+        th = jnp.asarray(th)
+        phi = fwd(th)
+        assert np.all(np.isfinite(np.asarray(phi)))
+        np.testing.assert_allclose(shear(phi, frame, s.target, FREE, inverse=True), th,
+                                   rtol=0, atol=1e-12)
+        assert np.linalg.det(np.asarray(jax.jacfwd(fwd)(th))) == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_array_equal(np.asarray(phi)[[0, 2, 3, 4]], np.asarray(th)[[0, 2, 3, 4]])
+
+
+def test_the_ridge_is_a_straight_line(setup):
+    # along the ridge through the fit (m = log Φ + log|λ0⁺ − λ0⁻| − log(1 + β) kept) only
+    # λ0⁺ moves in the sheared coordinates: the sampler's Φ coordinate is constant there
+    s, _, frame = setup
+    phi0 = np.asarray(frame.phi0)
+    for d in (-0.3, -0.1, 0.2, 0.4):
+        th = along_ridge(s.theta0, s.target, FREE, d)
+        m, _ = ridge_log_curvature(jnp.asarray(th), s.target, FREE)
+        assert float(m) == pytest.approx(float(frame.m0), abs=1e-12)
+        phi = np.asarray(shear(jnp.asarray(th), frame, s.target, FREE))
+        assert phi[1] == pytest.approx(phi0[1], abs=1e-9)
+        assert abs(phi[0] - phi0[0]) > 0.1
+
+
+def test_the_frame_whitens_the_laplace_covariance(setup):
+    # θ = S⁻¹(φ₀ + Lη): at η = 0 the point fit; to first order, η's covariance is the identity
+    s, cov, frame = setup
+    np.testing.assert_allclose(position(jnp.zeros(5), frame, s.target, FREE), s.theta0,
+                               rtol=0, atol=1e-12)
+    jac = np.asarray(jax.jacfwd(lambda e: position(e, frame, s.target, FREE))(jnp.zeros(5)))
+    np.testing.assert_allclose(jac @ jac.T, cov, rtol=1e-9, atol=1e-12 * np.abs(cov).max())
+    etas = np.random.default_rng(2).normal(size=(3, 5))
+    np.testing.assert_allclose(positions(jnp.asarray(etas), frame, s.target, FREE),
+                               [position(jnp.asarray(e), frame, s.target, FREE) for e in etas],
+                               rtol=0, atol=1e-14)
+
+
+def test_no_shear_unless_lambda_plus_and_phi_are_free(setup):
+    s, _, frame = setup
+    th = jnp.asarray(s.theta0)
+    np.testing.assert_array_equal(shear(th, frame, s.target, FreeMap.of(("lambda_plus",))), th)
+    # λ0⁺ = λ0⁻ at the fit has no ridge: side 0 turns the shear off
+    np.testing.assert_array_equal(shear(th, (frame.m0, 0.0), s.target, FREE), th)
