@@ -45,16 +45,18 @@ def test_log_density_gradient_matches_finite_differences(setup, offset):
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6 * np.max(np.abs(g)))
 
 
-#: Moves in λ0⁺ along the ridge, per case (s.exact.case). Cases I and II: where a fixed 3
-#: Newton steps failed. Case III (closed form, no Newton) from 1.3 can go less far before
-#: λ0⁺ nears λ0⁻ = 1 and Φ leaves its prior.
-RIDGE_MOVES = {1: (-0.3, -0.25), 2: (-0.3, -0.25), 3: (-0.2, -0.15)}
+#: Moves in λ0⁺ along the ridge, per case (s.exact.case). Cases I and II: −0.25 and −0.3,
+#: where a fixed 3 Newton steps from the point fit's guess failed; case II −0.35 and −0.4,
+#: where 12 steps from it failed too (both walls are admissible there: the anchors along the
+#: ridge reach them). Case III (closed form, no Newton) from 1.3 can go less far before λ0⁺
+#: nears λ0⁻ = 1 and Φ leaves its prior.
+RIDGE_MOVES = {1: (-0.25, -0.3, -0.4), 2: (-0.25, -0.3, -0.4), 3: (-0.1, -0.15, -0.2)}
 
 
-@pytest.mark.parametrize("far", [0, 1], ids=["farther", "far"])
+@pytest.mark.parametrize("far", [0, 1, 2], ids=["far", "farther", "farthest"])
 def test_the_wall_is_solved_far_along_the_ridge(setup, far):
-    # Newton starts from the point fit's first-order guess, whose error grows as |p − p_a|²:
-    # with a fixed 3 steps the solve failed here in cases I and II (−∞, counted as
+    # Newton starts from the nearest anchor's first-order guess, whose error grows as
+    # |p − p_a|²: from the point fit's alone the solve failed here (−∞, counted as
     # divergences), as it did inside the reach of the demo walls' posteriors. The fixed-grid
     # log-likelihood must be finite and agree with the exact adaptive wall's.
     from antherjax.fit.likelihood import ll_batch, to_z

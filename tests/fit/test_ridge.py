@@ -1,7 +1,8 @@
 """The posterior sampler's coordinates (fit.ridge): the shear that straightens the λ0⁺–Φ
 ridge is a bijection with unit Jacobian (so the density the chains see is the posterior's,
 unchanged), makes the ridge a straight line, and stays finite where the ridge leaves the prior
-or λ0⁺ crosses λ0⁻; and the Cholesky frame maps the Laplace covariance to the identity."""
+or λ0⁺ crosses λ0⁻; the Cholesky frame maps the Laplace covariance to the identity; and the
+Newton anchors along the ridge are its exact equilibria."""
 
 import jax
 import jax.numpy as jnp
@@ -12,8 +13,8 @@ import antherjax as aj
 from antherjax.fit.free import FreeMap
 from antherjax.fit.likelihood import from_z, to_z
 from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
-from antherjax.fit.ridge import (along_ridge, make_frame, position, positions,
-                                 ridge_log_curvature, shear)
+from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, along_ridge, anchor_step, make_frame,
+                                 position, positions, ridge_anchors, ridge_log_curvature, shear)
 
 L0 = 2000.0
 FREE = FreeMap.of(("lambda_plus", "phi"))
@@ -86,3 +87,33 @@ def test_no_shear_unless_lambda_plus_and_phi_are_free(setup):
     np.testing.assert_array_equal(shear(th, frame, s.target, FreeMap.of(("lambda_plus",))), th)
     # λ0⁺ = λ0⁻ at the fit has no ridge: side 0 turns the shear off
     np.testing.assert_array_equal(shear(th, (frame.m0, 0.0), s.target, FREE), th)
+
+
+def test_the_anchors_are_equilibria_along_the_ridge(setup):
+    # rows: the point fit's, then exact equilibria continued along m = m₀ in steps of
+    # ANCHOR_STEP until the prior ends (here 2 × Φ's upper bound at small λ0⁺, λ0⁺'s at 2) or the
+    # case does; the spare rows repeat the fit's
+    s, _, _ = setup
+    p_a, u_a, sens = (np.asarray(a) for a in s.target.anchor)
+    assert p_a.shape == (ANCHORS, 8) and sens.shape == (ANCHORS, 2, 8)
+    lam = p_a[:, 7]
+    n = len(np.unique(lam))
+    assert n > 10
+    np.testing.assert_array_equal(p_a[n:], np.broadcast_to(p_a[0], p_a[n:].shape))
+    np.testing.assert_allclose(np.diff(np.sort(lam[:n])), ANCHOR_STEP, rtol=1e-9)
+    assert lam.max() + ANCHOR_STEP >= 2.0
+    c = p_a[:, 2] * (lam - p_a[:, 4])  # Φ(λ0⁺ − λ0⁻), β fixed
+    np.testing.assert_allclose(c, c[0], rtol=1e-12)
+    for k in (1, n // 2, n - 1):  # each row solves its own shooting problem
+        u, _, good = anchor_step(jnp.asarray(p_a[k]), jnp.asarray(p_a[k]), jnp.asarray(u_a[k]),
+                                 jnp.asarray(sens[k]), s.exact)
+        assert bool(good)
+        np.testing.assert_allclose(u, u_a[k], rtol=0, atol=1e-9)
+
+
+def test_a_single_anchor_unless_the_ridge_is_free(lily, setup):
+    s, _, _ = setup
+    p_a, u_a, sens = (np.asarray(a)[0] for a in s.target.anchor)
+    rows = ridge_anchors(p_a, u_a, sens, s.exact, FreeMap.of(("lambda_plus",)), (0.5, 2.0),
+                         (0.0, np.inf))
+    assert all(len(np.unique(np.asarray(r), axis=0)) == 1 for r in rows)

@@ -13,7 +13,9 @@ cost 13 ms on this CPU (measured; mostly loop and gather overhead at these sizes
   arc. No step-size switching, so the log density and its gradient are consistent, as
   Hamiltonian Monte Carlo needs;
 - Newton ([`newton_root`][antherjax.fit.likelihood.newton_root]) runs until its step is small
-  from the fit's anchored first-order guess u_a + S(p − p_a) plus one first-order correction,
+  from the first-order guess u_a + S(p − p_a) of the nearest anchor (the point fit's, and
+  exact equilibria along the λ0⁺–Φ ridge: [`nearest_anchor`][antherjax.fit.likelihood.nearest_anchor])
+  plus one first-order correction,
   with closed-form 2×2/3×3 solves, and an implicit tangent (not a differentiated loop);
 - each point's distance is its exact projection onto the cubic Hermite curve through the RK4
   nodes ([`curve_distance`][antherjax.fit.likelihood.curve_distance]): smooth in the
@@ -297,12 +299,24 @@ class Data(NamedTuple):
     sigma_um: jax.Array
 
 
+def nearest_anchor(anchor, p):
+    """The Newton anchor (p_a, u_a, S) nearest to `p` in λ0⁺ among `anchor`'s stacked rows
+    (K, …): the posterior's anchors lie along the λ0⁺–Φ ridge
+    ([`antherjax.fit.ridge.ridge_anchors`][]), because the first-order guess u_a + S(p − p_a)
+    from the point fit alone is too far off 0.3 down the ridge for Newton to converge. Which
+    anchor is chosen changes where Newton starts, not the root it converges to, so the log
+    density stays smooth (the choice is not differentiated)."""
+    p_a, u_a, sens = anchor
+    k = jnp.argmin(jnp.abs(p_a[:, rod.LAMBDA_PLUS] - jax.lax.stop_gradient(p[rod.LAMBDA_PLUS])))
+    return p_a[k], u_a[k], sens[k]
+
+
 def distances_um(z, free: FreeMap, p_base, anchor, data: Data, spec):
     """Signed point-to-wall distances (µm) at fit coordinates z (free parameters on the
     `FreeMap` scale, then rotation, tx, ty), and whether the wall is valid. `spec` is a
     `FastWall` (fixed grid) or a `WallSpec` (the fit's adaptive wall, for checks)."""
     p, rot, t = free.unpack(z, p_base)
-    p_anchor, u_anchor, sens = anchor
+    p_anchor, u_anchor, sens = nearest_anchor(anchor, p)
     if isinstance(spec, FastWall):
         w = fast_wall(p, p_anchor, u_anchor, sens, spec)
         d = curve_distance(to_model_frame(data.points, rot, t), w.curve) * data.L0_um
@@ -335,7 +349,7 @@ class Target(NamedTuple):
     """The array part of the log density (a pytree)."""
 
     p_base: jax.Array
-    anchor: tuple  # (p_anchor, u_anchor, sens)
+    anchor: tuple  # (p_anchor, u_anchor, sens), stacked (K, …): see nearest_anchor
     data: Data
     offset: jax.Array
     width: jax.Array

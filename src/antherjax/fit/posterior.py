@@ -62,7 +62,7 @@ from .likelihood import (
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
-from .ridge import make_frame, positions
+from .ridge import make_frame, positions, ridge_anchors
 
 #: Default priors, (kind, low, high) in natural units. From the paper's Tables 1 and 2
 #: (data/table1_dimensional.csv, data/table2_dimensionless.csv): λ0⁺ over the Fig. 2 sweep
@@ -349,8 +349,10 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS)
     fast = FastWall(case, params.formulation, n_steps)
     sens = sensitivity(jnp.asarray(p_fit), jnp.asarray(u_fit), exact)
-    anchor = (jnp.asarray(p_fit), jnp.asarray(u_fit), sens)
     offset, width = prior_map(fmap, priors)
+    lam_prior, phi_prior = (priors.get(n, Prior("", 0.0, math.inf)) for n in ("lambda_plus", "phi"))
+    anchor = ridge_anchors(p_fit, u_fit, sens, exact, fmap, (lam_prior.low, lam_prior.high),
+                           (phi_prior.low, phi_prior.high))
     data = Data(jnp.asarray((xy - centre) / L0_um), jnp.asarray(w), jnp.asarray(float(L0_um)),
                 jnp.asarray(1.0))
     if noise_um is None:

@@ -26,6 +26,15 @@ Where the ridge leaves Φ's prior interval (or λ0⁺ crosses λ0⁻, where it h
 held at the interval's logit ±`LOGIT_CLIP`: the map stays a bijection and continuous; the
 posterior has no mass there. The shear is off (S = identity) unless λ0⁺ and Φ are both
 free, and where the point fit has λ0⁺ = λ0⁻.
+
+**Newton anchors along the ridge** ([`ridge_anchors`][antherjax.fit.ridge.ridge_anchors]).
+The likelihood's Newton solve starts from a first-order guess u_a + S(p − p_a) about an
+anchor equilibrium; about the point fit alone that guess was too far off 0.3–0.4 down the
+ridge (the partial demo wall's posterior reaches 0.4 below its fit), and Newton diverged
+there although the case has an admissible equilibrium: the log density fell to −∞, which
+cut the posterior off and made half the transitions divergent. So the anchors are exact
+equilibria along the ridge, continued from the fit in steps of `ANCHOR_STEP` in λ0⁺, and each
+solve starts from the nearest ([`antherjax.fit.likelihood.nearest_anchor`][]).
 """
 
 from __future__ import annotations
@@ -37,6 +46,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..cache import program
+from ..solvers import shooting
+from .curve import WallSpec, case_wall, sensitivity
 from .free import NAMES, FreeMap
 from .likelihood import Target, from_z, to_z
 
@@ -133,3 +144,64 @@ def along_ridge(theta, target: Target, free: FreeMap, d_lambda: float) -> np.nda
     with np.errstate(invalid="ignore"):
         z[free.names.index("phi")] = np.log(phi)
     return from_z(z, np.asarray(target.offset), np.asarray(target.width), free.size)
+
+
+# ----------------------------------------------------------------------------- anchors
+#: Newton anchors along the ridge: this many rows (a fixed shape, so one compiled program
+#: serves every outline and prior), spaced `ANCHOR_STEP` in λ0⁺ or wider where the prior
+#: is wider than (ANCHORS − 1)·ANCHOR_STEP.
+ANCHORS = 48
+ANCHOR_STEP = 0.04
+#: The anchors go this factor beyond Φ's prior interval: the posterior's ridge is not exactly
+#: m₀'s (on the partial demo wall it reaches λ0⁺ 1.06 at Φ ≈ 42, where m₀'s has Φ ≈ 60).
+PHI_MARGIN = 2.0
+
+
+@program("posterior-anchor", static_argnums=(4,))
+def anchor_step(p, p_a, u_a, sens_a, spec: WallSpec):
+    """The exact equilibrium of `spec.case` at `p` from the anchor (p_a, u_a, S_a): (u, S at
+    p, admissible and converged)."""
+    _, _, st, ok = case_wall(p, p_a, u_a, sens_a, spec)
+    u = jnp.stack([st.moment_base, st.contact_force] + ([st.contact_s] if spec.case == 1 else []))
+    bad = shooting.inadmissibility(spec.case, st.contact_force, st.contact_s, st.tip_angle,
+                                   st.min_x)
+    good = ok & (bad == 0) & jnp.all(jnp.isfinite(u))
+    return u, sensitivity(p, jnp.where(good, u, u_a), spec), good
+
+
+def ridge_anchors(p_fit, u_fit, sens_fit, spec: WallSpec, free: FreeMap, lam_range,
+                  phi_range):
+    """Newton anchors (p, u, S) stacked (`ANCHORS`, …): the point fit's, and exact equilibria
+    along the ridge m = m₀ through it (Φ = e^{m₀}(1 + β)/|λ0⁺ − λ0⁻|), continued from the
+    fit in steps of `ANCHOR_STEP` in λ0⁺ each way until λ0⁺'s prior `lam_range` ends, Φ
+    leaves `phi_range` widened by `PHI_MARGIN`, or the case has no admissible equilibrium; the rows left over repeat the fit's. Only
+    the fit's when λ0⁺ and Φ are not both free, in case III (a closed form, no Newton), or
+    where the fit has λ0⁺ = λ0⁻ (host)."""
+    p_fit, u_fit, sens_fit = (np.asarray(a, dtype=float) for a in (p_fit, u_fit, sens_fit))
+    rows = [(p_fit, u_fit, sens_fit)]
+    d0 = p_fit[_LPLUS] - p_fit[_LMINUS]
+    if sheared(free) and spec.case != 3 and d0 != 0:
+        c = p_fit[_PHI] * abs(d0) / (1.0 + p_fit[_BETA])  # e^{m₀}
+        lo, hi = lam_range
+        step = max(ANCHOR_STEP, (hi - lo) / (ANCHORS - 1))
+        for sign in (-1.0, 1.0):
+            prev = rows[0]
+            lam = p_fit[_LPLUS]
+            while len(rows) < ANCHORS:
+                lam = lam + sign * step
+                d = np.sign(d0) * (lam - p_fit[_LMINUS])
+                if not lo < lam < hi or d <= 0:
+                    break
+                phi = c * (1.0 + p_fit[_BETA]) / d
+                if not phi_range[0] / PHI_MARGIN < phi < phi_range[1] * PHI_MARGIN:
+                    break
+                p = prev[0].copy()
+                p[_LPLUS], p[_PHI] = lam, phi
+                u, sens, good = anchor_step(jnp.asarray(p), *(jnp.asarray(a) for a in prev),
+                                            spec)
+                if not bool(good):
+                    break
+                prev = (p, np.asarray(u), np.asarray(sens))
+                rows.append(prev)
+    rows += [rows[0]] * (ANCHORS - len(rows))
+    return tuple(jnp.asarray(np.stack(a)) for a in zip(*rows))
