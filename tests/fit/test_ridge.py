@@ -117,3 +117,14 @@ def test_a_single_anchor_unless_the_ridge_is_free(lily, setup):
     rows = ridge_anchors(p_a, u_a, sens, s.exact, FreeMap.of(("lambda_plus",)), (0.5, 2.0),
                          (0.0, np.inf))
     assert all(len(np.unique(np.asarray(r), axis=0)) == 1 for r in rows)
+
+
+def test_the_anchor_program_is_exported(setup):
+    # Exported with equinox's run-time checks as errors it could not be serialised (host
+    # callbacks), and every fresh process traced and compiled it again (≈ 5 s of a posterior)
+    from antherjax import cache
+
+    if cache.export_dir() is None:
+        pytest.skip("the export cache is off (ANTHERJAX_CACHE=off)")
+    assert anchor_step.failures == {}
+    assert anchor_step.built + anchor_step.loaded >= 1  # the fixture's posterior_setup ran it

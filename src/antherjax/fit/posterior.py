@@ -8,9 +8,11 @@ independent per point; a likelihood with arc-length weights would make the poste
 narrow where the clicks are uneven — a weighted point fit corrects its estimator with a
 sandwich covariance, a posterior cannot). Walls where the forced case has no admissible equilibrium (F < 0,
 s_c ∉ (0, 1], the wall crossing the symmetry line, …) have zero likelihood. The wall is the
-fixed-grid one of [`antherjax.fit.likelihood`][] (RK4, Newton from the fit's anchored
-first-order guess, implicit gradients); the exact adaptive likelihood is re-evaluated at
-`check` draws and the largest difference reported (`model_error`).
+fixed-grid one of [`antherjax.fit.likelihood`][] (RK4, Newton from the first-order guess
+about the nearest of exact equilibria along the λ0⁺–Φ ridge, [`antherjax.fit.ridge`][];
+implicit gradients); the exact adaptive likelihood is re-evaluated at `check` draws and the
+largest difference reported (`model_error`). That check cannot see a region where both walls
+fail to converge (it re-solves draws, from the same anchors).
 
 **Noise scale.** σ is fixed at the point fit's residual scale,
 σ = rms · √(n / (n − k − 3)) (k free parameters, 3 for the placement), not sampled: with

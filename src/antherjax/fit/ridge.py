@@ -1,4 +1,5 @@
-r"""The posterior sampler's coordinates: the λ0⁺–Φ ridge straightened, then whitened.
+r"""The λ0⁺–Φ ridge of a posterior: the sampler's coordinates (the ridge straightened, then
+whitened) and the Newton anchors along it.
 
 A wall's shape fixes its curvature κ̃0 + Φ(λ0⁺ − λ0⁻)/(1 + β) far better than Φ and λ0⁺
 apart, so with both free the posterior is a long, narrow ridge on which
@@ -157,7 +158,10 @@ ANCHOR_STEP = 0.04
 PHI_MARGIN = 2.0
 
 
-@program("posterior-anchor", static_argnums=(4,))
+# checks="nan": exported (equinox's run-time checks cannot be serialised as errors; without
+# this every process traced and compiled it again, ≈ 5 s); a failed solve's NaN is `good`
+# False, which ends the continuation.
+@program("posterior-anchor", static_argnums=(4,), checks="nan")
 def anchor_step(p, p_a, u_a, sens_a, spec: WallSpec):
     """The exact equilibrium of `spec.case` at `p` from the anchor (p_a, u_a, S_a): (u, S at
     p, admissible and converged)."""
@@ -174,9 +178,9 @@ def ridge_anchors(p_fit, u_fit, sens_fit, spec: WallSpec, free: FreeMap, lam_ran
     """Newton anchors (p, u, S) stacked (`ANCHORS`, …): the point fit's, and exact equilibria
     along the ridge m = m₀ through it (Φ = e^{m₀}(1 + β)/|λ0⁺ − λ0⁻|), continued from the
     fit in steps of `ANCHOR_STEP` in λ0⁺ each way until λ0⁺'s prior `lam_range` ends, Φ
-    leaves `phi_range` widened by `PHI_MARGIN`, or the case has no admissible equilibrium; the rows left over repeat the fit's. Only
-    the fit's when λ0⁺ and Φ are not both free, in case III (a closed form, no Newton), or
-    where the fit has λ0⁺ = λ0⁻ (host)."""
+    leaves `phi_range` widened by `PHI_MARGIN`, or the case has no admissible equilibrium;
+    the rows left over repeat the fit's. Only the fit's when λ0⁺ and Φ are not both free, in
+    case III (a closed form, no Newton), or where the fit has λ0⁺ = λ0⁻ (host)."""
     p_fit, u_fit, sens_fit = (np.asarray(a, dtype=float) for a in (p_fit, u_fit, sens_fit))
     rows = [(p_fit, u_fit, sens_fit)]
     d0 = p_fit[_LPLUS] - p_fit[_LMINUS]
