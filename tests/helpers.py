@@ -36,3 +36,30 @@ def reintegrate_bc(eq, rtol=1e-13):
     if eq.case == "I":
         return max(abs(end[0]), abs(end[2] - 1.5 * math.pi), abs(end[3]))
     return max(abs(end[0]), abs(end[3]))
+
+
+def interrupt_once_every_thread_has_run(fn, threads: int, pause_s: float):
+    """`fn` wrapped to send Ctrl-C (a KeyboardInterrupt in the main thread) once, when the
+    calls of `threads` distinct threads have returned, then to pause the calling thread for
+    `pause_s` (so it stops after this call). Counting calls alone is not enough for the
+    posterior's chains: one chain may be calls ahead of the other."""
+    import _thread
+    import threading
+    import time
+
+    lock = threading.Lock()
+    seen, fired = set(), []
+
+    def wrapped(*args):
+        out = fn(*args)
+        with lock:
+            seen.add(threading.current_thread().name)
+            fire = len(seen) == threads and not fired
+            if fire:
+                fired.append(True)
+        if fire:
+            _thread.interrupt_main()
+            time.sleep(pause_s)
+        return out
+
+    return wrapped

@@ -87,24 +87,17 @@ def test_a_failing_chain_raises_its_error(density, monkeypatch):
 
 @pytest.mark.slow
 def test_ctrl_c_keeps_the_chunks_every_chain_finished(density, monkeypatch):
-    import _thread
-    import time
+    from helpers import interrupt_once_every_thread_has_run
 
     s, fmap, frame, warm, _, starts = density
     n_chunks, size = 8, 5
     chunk_keys = np.stack([np.asarray(jax.random.split(k, 2))
                            for k in jax.random.split(jax.random.PRNGKey(11), n_chunks)])
     real = chains.draw
-    calls = []
-
-    def draw(key, *args):
-        out = real(key, *args)
-        calls.append(1)
-        if len(calls) == 3:
-            _thread.interrupt_main()  # what Ctrl-C does: KeyboardInterrupt in the main thread
-            time.sleep(5 * chains.POLL_S)  # this chain has then finished at most 2 chunks
-        return out
-
+    # Ctrl-C once both chains have finished a chunk; the chain that sent it then stops after
+    # that chunk (counting calls alone can fire while one chain has none: see
+    # test_ctrl_c_before_every_chain_has_drawn_raises)
+    draw = interrupt_once_every_thread_has_run(real, 2, 5 * chains.POLL_S)
     monkeypatch.setattr(chains, "draw", draw)
     got = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
                      n_chunks * size, size)

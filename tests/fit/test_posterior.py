@@ -251,23 +251,14 @@ def test_cli_posterior_json(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_cli_posterior_ctrl_c_keeps_the_finished_draws(capsys, monkeypatch):
-    import _thread
     import pathlib
-    import time
 
     from antherjax.fit import chains
+    from helpers import interrupt_once_every_thread_has_run
 
-    real = chains.draw
-    calls = []
-
-    def draw(*args):
-        out = real(*args)
-        calls.append(1)
-        if len(calls) == 2:  # of 2 chunks of 250 draws a chain
-            _thread.interrupt_main()  # what Ctrl-C does: KeyboardInterrupt in the main thread
-            time.sleep(5 * chains.POLL_S)  # so this chain stops after this chunk
-        return out
-
+    # Ctrl-C once every chain has finished a chunk (of 2 of 250 draws a chain; counting
+    # chunks alone once fired before the slower chain had one, and nothing could be kept)
+    draw = interrupt_once_every_thread_has_run(chains.draw, 2, 5 * chains.POLL_S)
     monkeypatch.setattr(chains, "draw", draw)
     root = pathlib.Path(__file__).resolve().parents[2]
     code = main(["posterior", str(root / "data/demo/lily_closed_case_ii.csv"), "--L0", "2000",

@@ -2,7 +2,8 @@
 ridge is a bijection with unit Jacobian (so the density the chains see is the posterior's,
 unchanged), makes the ridge a straight line, and stays finite where the ridge leaves the prior
 or λ0⁺ crosses λ0⁻; the Cholesky frame maps the Laplace covariance to the identity; and the
-Newton anchors along the ridge are its exact equilibria."""
+Newton anchors along the ridge are its exact equilibria; and an end of the posterior set by a
+failed solve is named."""
 
 import jax
 import jax.numpy as jnp
@@ -14,7 +15,8 @@ from antherjax.fit.free import FreeMap
 from antherjax.fit.likelihood import from_z, to_z
 from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
 from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, along_ridge, anchor_step, make_frame,
-                                 position, positions, ridge_anchors, ridge_log_curvature, shear)
+                                 position, positions, ridge_anchors, ridge_log_curvature, shear,
+                                 solver_edges)
 
 L0 = 2000.0
 FREE = FreeMap.of(("lambda_plus", "phi"))
@@ -128,3 +130,21 @@ def test_the_anchor_program_is_exported(setup):
         pytest.skip("the export cache is off (ANTHERJAX_CACHE=off)")
     assert anchor_step.failures == {}
     assert anchor_step.built + anchor_step.loaded >= 1  # the fixture's posterior_setup ran it
+
+
+def test_a_posterior_end_set_by_a_failed_solve_is_named(setup, lily):
+    # With the point fit's anchor alone, Newton fails 0.33 down the ridge of this case II wall
+    # although case II has an admissible equilibrium there: a posterior whose lowest λ0⁺ draw
+    # sits 0.32 down would be cut off by the solver. The check names that end; with the
+    # anchors along the ridge the likelihood goes on there, and nothing is named.
+    s, _, _ = setup
+    single = s.target._replace(anchor=tuple(a[:1] for a in s.target.anchor))
+    zs = np.stack([np.asarray(to_z(along_ridge(s.theta0, s.target, FREE, d), s.target, 2))
+                   for d in (-0.32, 0.0, 0.1)])
+    notes = solver_edges(zs, single, FREE, s.fast, lily, "II")
+    assert len(notes) == 1 and "\n" not in notes[0]
+    assert notes[0].startswith("the posterior's lower end in lambda_plus (1.21) is where the "
+                               "likelihood's Newton solve fails, not the model: case II has an "
+                               "admissible equilibrium at lambda_plus = 1.19")
+    assert solver_edges(zs, s.target, FREE, s.fast, lily, "II") == []
+    assert solver_edges(zs, single, FREE, s.fast, lily, "III") == []  # no Newton in case III

@@ -64,7 +64,7 @@ from .likelihood import (
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
-from .ridge import make_frame, positions, ridge_anchors
+from .ridge import make_frame, positions, ridge_anchors, solver_edges
 
 #: Default priors, (kind, low, high) in natural units. From the paper's Tables 1 and 2
 #: (data/table1_dimensional.csv, data/table2_dimensionless.csv): λ0⁺ over the Fig. 2 sweep
@@ -417,11 +417,14 @@ def sample_posterior(
     - `noise_um`: σ of the point-to-wall distances (µm); default the point fit's residual scale.
     - `weights`: `"uniform"` (default, independent noise per point) or `"arclength"`.
     - `n_steps`: RK4 steps of the fixed-grid wall; `check`: draws at which the exact
-      likelihood is re-evaluated (`model_error`); `chunk`: draws per compiled call (a progress
-      bar on stderr between chunks when `progress`).
+      likelihood is re-evaluated (`model_error`; 0 also skips the solver-edge check);
+      `chunk`: draws per compiled call (a progress bar on stderr between chunks when
+      `progress`).
 
-    **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100 and a
-    posterior pressed against its prior's bounds are reported in `warnings` (and warned).
+    **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100, a
+    posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
+    Newton solve rather than by the model ([`antherjax.fit.ridge.solver_edges`][]) are
+    reported in `warnings` (and warned).
     Ctrl-C while the chains draw stops them at the end of their chunk and returns the draws
     they finished (`interrupted`, and a warning); during the warm-up it raises
     KeyboardInterrupt.
@@ -551,6 +554,8 @@ def sample_posterior(
     elif model_error > 0.5:
         notes.append(f"the fixed-grid wall differs from the exact one by {model_error:.2g} in "
                      "log-likelihood at checked draws: raise n_steps")
+    if check:
+        notes.extend(solver_edges(zs.reshape(-1, d), target, fmap, fast, params, fit.case))
     for note in notes:
         _warnings.warn(note, stacklevel=2)
     laplace = {nm: (float(fit.values[nm]),

@@ -35,7 +35,10 @@ ridge (the partial demo wall's posterior reaches 0.4 below its fit), and Newton 
 there although the case has an admissible equilibrium: the log density fell to −∞, which
 cut the posterior off and made half the transitions divergent. So the anchors are exact
 equilibria along the ridge, continued from the fit in steps of `ANCHOR_STEP` in λ0⁺, and each
-solve starts from the nearest ([`antherjax.fit.likelihood.nearest_anchor`][]).
+solve starts from the nearest ([`antherjax.fit.likelihood.nearest_anchor`][]). And because
+the check at draws cannot see such a cut (it re-solves points inside it), the posterior asks
+[`solver_edges`][antherjax.fit.ridge.solver_edges] whether its λ0⁺ range ends where an
+independent `aj.equilibrium` still finds the case.
 """
 
 from __future__ import annotations
@@ -46,11 +49,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..analysis.equilibrium import equilibrium
 from ..cache import program
+from ..model.params import FIELDS
 from ..solvers import shooting
 from .curve import WallSpec, case_wall, sensitivity
 from .free import NAMES, FreeMap
-from .likelihood import Target, from_z, to_z
+from .likelihood import Target, fast_wall, from_z, nearest_anchor, to_z
 
 #: g's range: θ_Φ = ±this is Φ at 10⁻⁹ of its prior interval from a bound, where the
 #: posterior's density (the logit Jacobian, ≈ e^{−|θ|}) is negligible.
@@ -209,3 +214,65 @@ def ridge_anchors(p_fit, u_fit, sens_fit, spec: WallSpec, free: FreeMap, lam_ran
                 rows.append(prev)
     rows += [rows[0]] * (ANCHORS - len(rows))
     return tuple(jnp.asarray(np.stack(a)) for a in zip(*rows))
+
+
+# ----------------------------------------------------------------------------- edges
+#: How far past the posterior's extreme λ0⁺ draws, along the ridge through each, the check
+#: for a solver edge ([`solver_edges`][antherjax.fit.ridge.solver_edges]) looks.
+EDGE_STEP = 0.02
+#: Relative agreement of the likelihood's unknowns with `aj.equilibrium`'s there (the fixed
+#: grid's own error is ~1e-6).
+EDGE_TOL = 1e-3
+
+
+@program("posterior-edge-probe", static_argnums=(2,))
+def probe_wall(p, anchor, spec):
+    """The likelihood's fixed-grid equilibrium at `p`, as the posterior solves it: (u, ok)."""
+    w = fast_wall(p, *nearest_anchor(anchor, p), spec)
+    return w.u, w.ok
+
+
+def solver_edges(zs, target: Target, free: FreeMap, spec, params, case: str) -> list:
+    """Ends of the posterior's λ0⁺ range set by the solver, not by the model (host).
+
+    At the draws (rows of `zs`, fit coordinates) with the least and the greatest λ0⁺, a step
+    of `EDGE_STEP` further along the ridge through each (inside the prior): where
+    [`antherjax.equilibrium`][] (its own solver and case choice, along either path) finds an
+    admissible equilibrium of `case` there but the likelihood's fixed-grid solve (`spec`, a
+    `FastWall`) fails or converges to other unknowns (m0, F[, s_c]) — a wrong root gives a
+    finite log-likelihood hundreds of thousands below the draws' — the posterior was cut off
+    by the solver. The check at draws cannot see that: it re-solves points inside the cut.
+    **Returns:** one sentence per such end (none in case III, a closed form, or unless λ0⁺
+    and Φ are both free)."""
+    zs = np.asarray(zs)
+    if not sheared(free) or case == "III" or len(zs) == 0:
+        return []
+    k, i_lam = free.size, free.names.index("lambda_plus")
+    off, wid = np.asarray(target.offset), np.asarray(target.width)
+    notes = []
+    for end, row, step in (("lower", np.argmin(zs[:, i_lam]), -EDGE_STEP),
+                           ("upper", np.argmax(zs[:, i_lam]), EDGE_STEP)):
+        theta = along_ridge(from_z(zs[row], off, wid, k), target, free, step)
+        if not np.all(np.isfinite(theta)):
+            continue  # beyond the prior
+        z = np.asarray(to_z(jnp.asarray(theta), target, k))
+        p = np.asarray(free.set(np.asarray(target.p_base), z))
+        par = params.replace(**{n: float(p[i]) for i, n in enumerate(FIELDS)})
+        lam = float(p[_LPLUS])
+        for path in ("dehydration", "rehydration"):
+            eq = equilibrium(par, lam, path=path, throw=False)
+            if int(eq.result) != 0 or eq.case != case:
+                continue
+            want = [eq.moment_base, eq.contact_force] + ([eq.contact_s] if case == "I" else [])
+            want = np.array([float(v) for v in want])
+            u, ok = probe_wall(jnp.asarray(p), target.anchor, spec)
+            u = np.asarray(u)[:len(want)]
+            if bool(ok) and np.all(np.abs(u - want) <= EDGE_TOL * (1.0 + np.abs(want))):
+                break  # the likelihood goes on there: the posterior thins out by itself
+            notes.append(
+                f"the posterior's {end} end in lambda_plus ({float(np.exp(zs[row, i_lam])):.3g}) "
+                f"is where the likelihood's Newton solve fails, not the model: case {case} "
+                f"has an admissible equilibrium at lambda_plus = {lam:.3g} beyond it; the "
+                "tail there is cut off")
+            break
+    return notes
