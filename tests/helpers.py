@@ -38,17 +38,29 @@ def reintegrate_bc(eq, rtol=1e-13):
     return max(abs(end[0]), abs(end[3]))
 
 
-def interrupt_once_every_thread_has_run(fn, threads: int, pause_s: float):
+def interrupt_once_every_thread_has_run(fn, threads: int, chains_module, monkeypatch):
     """`fn` wrapped to send Ctrl-C (a KeyboardInterrupt in the main thread) once, when the
-    calls of `threads` distinct threads have returned, then to pause the calling thread for
-    `pause_s` (so it stops after this call). Counting calls alone is not enough for the
-    posterior's chains: one chain may be calls ahead of the other."""
+    calls of `threads` distinct threads have returned; the calling thread then waits until
+    the main thread has caught it in `run_chains`' wait for the chains (`chains_module.wait`,
+    patched to say so), so it stops after this call. Counting calls alone is not enough for
+    the posterior's chains (one chain may be calls ahead of the other), nor is a fixed pause
+    (on a loaded host the interrupt reached the main thread after every chain had finished)."""
     import _thread
     import threading
-    import time
 
     lock = threading.Lock()
     seen, fired = set(), []
+    caught = threading.Event()
+    real_wait = chains_module.wait
+
+    def wait(*args, **kwargs):
+        try:
+            return real_wait(*args, **kwargs)
+        except KeyboardInterrupt:
+            caught.set()
+            raise
+
+    monkeypatch.setattr(chains_module, "wait", wait)
 
     def wrapped(*args):
         out = fn(*args)
@@ -59,7 +71,7 @@ def interrupt_once_every_thread_has_run(fn, threads: int, pause_s: float):
                 fired.append(True)
         if fire:
             _thread.interrupt_main()
-            time.sleep(pause_s)
+            caught.wait(120.0)
         return out
 
     return wrapped

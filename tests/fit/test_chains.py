@@ -97,7 +97,7 @@ def test_ctrl_c_keeps_the_chunks_every_chain_finished(density, monkeypatch):
     # Ctrl-C once both chains have finished a chunk; the chain that sent it then stops after
     # that chunk (counting calls alone can fire while one chain has none: see
     # test_ctrl_c_before_every_chain_has_drawn_raises)
-    draw = interrupt_once_every_thread_has_run(real, 2, 5 * chains.POLL_S)
+    draw = interrupt_once_every_thread_has_run(real, 2, chains, monkeypatch)
     monkeypatch.setattr(chains, "draw", draw)
     got = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
                      n_chunks * size, size)
