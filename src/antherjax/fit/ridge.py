@@ -54,7 +54,7 @@ from ..cache import program
 from ..model.params import FIELDS
 from ..solvers import shooting
 from .curve import WallSpec, case_wall, sensitivity
-from .free import NAMES, FreeMap
+from .free import NAMES, FreeMap, array_module
 from .likelihood import Target, fast_wall, from_z, nearest_anchor, to_z
 
 #: g's range: θ_Φ = ±this is Φ at 10⁻⁹ of its prior interval from a bound, where the
@@ -78,11 +78,22 @@ def sheared(free: FreeMap) -> bool:
     return "lambda_plus" in free.names and "phi" in free.names
 
 
+def log_curvature(p):
+    """(m, sign(λ0⁺ − λ0⁻)) of a packed parameter vector p (NumPy or JAX; traceable)."""
+    xp = array_module(p)
+    d = p[_LPLUS] - p[_LMINUS]
+    return xp.log(p[_PHI]) + xp.log(xp.abs(d)) - xp.log1p(p[_BETA]), xp.sign(d)
+
+
+def log_phi_on_ridge(p, m, d):
+    """log Φ on the ridge m at d = sign · (λ0⁺ − λ0⁻) > 0, with p's β (NumPy or JAX)."""
+    xp = array_module(p, d)
+    return m + xp.log1p(p[_BETA]) - xp.log(d)
+
+
 def ridge_log_curvature(theta, target: Target, free: FreeMap):
     """(m, sign(λ0⁺ − λ0⁻)) at the position θ (traceable)."""
-    p = free.set(target.p_base, to_z(theta, target, free.size))
-    d = p[_LPLUS] - p[_LMINUS]
-    return (jnp.log(p[_PHI]) + jnp.log(jnp.abs(d)) - jnp.log1p(p[_BETA]), jnp.sign(d))
+    return log_curvature(free.set(target.p_base, to_z(theta, target, free.size)))
 
 
 def ridge_phi(theta, target: Target, free: FreeMap, m0, side):
@@ -90,8 +101,7 @@ def ridge_phi(theta, target: Target, free: FreeMap, m0, side):
     k = free.names.index("phi")
     p = free.set(target.p_base, to_z(theta, target, free.size))
     d = jnp.maximum(side * (p[_LPLUS] - p[_LMINUS]), 1e-300)  # beyond λ0⁻: Φ → ∞, clipped
-    log_phi = m0 + jnp.log1p(p[_BETA]) - jnp.log(d)
-    q = (log_phi - target.offset[k]) / target.width[k]
+    q = (log_phi_on_ridge(p, m0, d) - target.offset[k]) / target.width[k]
     q = jnp.clip(q, jax.nn.sigmoid(-LOGIT_CLIP), jax.nn.sigmoid(LOGIT_CLIP))
     return jnp.where(side != 0, jnp.log(q) - jnp.log1p(-q), 0.0)
 
@@ -141,14 +151,13 @@ def along_ridge(theta, target: Target, free: FreeMap, d_lambda: float) -> np.nda
     """The position θ moved by `d_lambda` in λ0⁺ along the ridge through it (m, the other
     free parameters and the placement kept; host). Outside Φ's prior interval the result's
     Φ entry is not finite."""
-    m, side = (float(v) for v in ridge_log_curvature(jnp.asarray(theta), target, free))
     z = np.array(to_z(jnp.asarray(theta), target, free.size))
     p = np.asarray(free.set(np.asarray(target.p_base), z))
+    m, side = log_curvature(p)
     lam = p[_LPLUS] + d_lambda
-    phi = np.exp(m) * (1.0 + p[_BETA]) / (side * (lam - p[_LMINUS]))
     z[free.names.index("lambda_plus")] = np.log(lam)
-    with np.errstate(invalid="ignore"):
-        z[free.names.index("phi")] = np.log(phi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z[free.names.index("phi")] = log_phi_on_ridge(p, m, side * (lam - p[_LMINUS]))
     return from_z(z, np.asarray(target.offset), np.asarray(target.width), free.size)
 
 
@@ -188,9 +197,8 @@ def ridge_anchors(p_fit, u_fit, sens_fit, spec: WallSpec, free: FreeMap, lam_ran
     case III (a closed form, no Newton), or where the fit has λ0⁺ = λ0⁻ (host)."""
     p_fit, u_fit, sens_fit = (np.asarray(a, dtype=float) for a in (p_fit, u_fit, sens_fit))
     rows = [(p_fit, u_fit, sens_fit)]
-    d0 = p_fit[_LPLUS] - p_fit[_LMINUS]
-    if sheared(free) and spec.case != 3 and d0 != 0:
-        c = p_fit[_PHI] * abs(d0) / (1.0 + p_fit[_BETA])  # e^{m₀}
+    m0, side = log_curvature(p_fit)
+    if sheared(free) and spec.case != 3 and side != 0:
         lo, hi = lam_range
         step = max(ANCHOR_STEP, (hi - lo) / (ANCHORS - 1))
         for sign in (-1.0, 1.0):
@@ -198,10 +206,10 @@ def ridge_anchors(p_fit, u_fit, sens_fit, spec: WallSpec, free: FreeMap, lam_ran
             lam = p_fit[_LPLUS]
             while len(rows) < ANCHORS:
                 lam = lam + sign * step
-                d = np.sign(d0) * (lam - p_fit[_LMINUS])
+                d = side * (lam - p_fit[_LMINUS])
                 if not lo < lam < hi or d <= 0:
                     break
-                phi = c * (1.0 + p_fit[_BETA]) / d
+                phi = float(np.exp(log_phi_on_ridge(p_fit, m0, d)))
                 if not phi_range[0] / PHI_MARGIN < phi < phi_range[1] * PHI_MARGIN:
                     break
                 p = prev[0].copy()
