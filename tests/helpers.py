@@ -38,29 +38,43 @@ def reintegrate_bc(eq, rtol=1e-13):
     return max(abs(end[0]), abs(end[3]))
 
 
-def interrupt_once_every_thread_has_run(fn, threads: int, chains_module, monkeypatch):
-    """`fn` wrapped to send Ctrl-C (a KeyboardInterrupt in the main thread) once, when the
-    calls of `threads` distinct threads have returned; the calling thread then waits until
-    the main thread has caught it in `run_chains`' wait for the chains (`chains_module.wait`,
-    patched to say so), so it stops after this call. Counting calls alone is not enough for
-    the posterior's chains (one chain may be calls ahead of the other), nor is a fixed pause
-    (on a loaded host the interrupt reached the main thread after every chain had finished)."""
+def stop_event_of_the_calling_chain():
+    """The `stop` event of the `run_chains` (antherjax.fit.chains) whose chain thread calls
+    this (found in the calling frames: the chain's closure holds it)."""
+    import sys
+    import threading
+
+    frame = sys._getframe(1)
+    while frame is not None:
+        stop = frame.f_locals.get("stop")
+        if isinstance(stop, threading.Event):
+            return stop
+        frame = frame.f_back
+    raise AssertionError("not called from a chain of run_chains")
+
+
+def interrupt_main_and_wait_for_the_stop(timeout: float = 120.0) -> None:
+    """Ctrl-C (a KeyboardInterrupt in the main thread), sent from a chain's thread, which then
+    waits until `run_chains` has told the chains to stop: the caller's chain then stops after
+    its current call. A fixed pause is not enough: in a loaded run the main thread took
+    longer than 1 s to get the interrupt."""
     import _thread
+
+    stop = stop_event_of_the_calling_chain()
+    _thread.interrupt_main()
+    if not stop.wait(timeout):
+        raise AssertionError(f"run_chains did not stop its chains {timeout} s after Ctrl-C")
+
+
+def interrupt_once_every_thread_has_run(fn, threads: int):
+    """`fn` wrapped to send Ctrl-C once, when the calls of `threads` distinct threads have
+    returned, and to return only once `run_chains` has told the chains to stop
+    ([`interrupt_main_and_wait_for_the_stop`]). Counting calls alone is not enough for the
+    posterior's chains (one chain may be calls ahead of the other)."""
     import threading
 
     lock = threading.Lock()
     seen, fired = set(), []
-    caught = threading.Event()
-    real_wait = chains_module.wait
-
-    def wait(*args, **kwargs):
-        try:
-            return real_wait(*args, **kwargs)
-        except KeyboardInterrupt:
-            caught.set()
-            raise
-
-    monkeypatch.setattr(chains_module, "wait", wait)
 
     def wrapped(*args):
         out = fn(*args)
@@ -70,8 +84,7 @@ def interrupt_once_every_thread_has_run(fn, threads: int, chains_module, monkeyp
             if fire:
                 fired.append(True)
         if fire:
-            _thread.interrupt_main()
-            caught.wait(120.0)
+            interrupt_main_and_wait_for_the_stop()
         return out
 
     return wrapped

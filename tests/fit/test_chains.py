@@ -2,6 +2,7 @@
 on the chains beside it; progress is counted per chunk; a failing chain's error is raised;
 a missing BlackJAX is named with its pip extra."""
 
+import os
 import sys
 
 import jax
@@ -97,7 +98,7 @@ def test_ctrl_c_keeps_the_chunks_every_chain_finished(density, monkeypatch):
     # Ctrl-C once both chains have finished a chunk; the chain that sent it then stops after
     # that chunk (counting calls alone can fire while one chain has none: see
     # test_ctrl_c_before_every_chain_has_drawn_raises)
-    draw = interrupt_once_every_thread_has_run(real, 2, chains, monkeypatch)
+    draw = interrupt_once_every_thread_has_run(real, 2)
     monkeypatch.setattr(chains, "draw", draw)
     got = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
                      n_chunks * size, size)
@@ -117,8 +118,7 @@ def test_ctrl_c_keeps_the_chunks_every_chain_finished(density, monkeypatch):
 
 @pytest.mark.slow
 def test_ctrl_c_before_every_chain_has_drawn_raises(density, monkeypatch):
-    import _thread
-    import time
+    from helpers import interrupt_main_and_wait_for_the_stop
 
     s, fmap, frame, warm, chunk_keys, starts = density
     real = chains.warm_up
@@ -128,11 +128,63 @@ def test_ctrl_c_before_every_chain_has_drawn_raises(density, monkeypatch):
         out = real(*args)
         calls.append(1)
         if len(calls) == 1:
-            _thread.interrupt_main()
-            time.sleep(5 * chains.POLL_S)  # this chain stops before its first draw
+            interrupt_main_and_wait_for_the_stop()  # this chain stops before its first draw
         return out
 
     monkeypatch.setattr(chains, "warm_up", warm_up)
     with pytest.raises(KeyboardInterrupt):
         run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP, DRAWS,
                    CHUNK)
+
+
+@pytest.mark.slow
+def test_ctrl_c_while_the_chains_are_started_stops_them(density, monkeypatch):
+    # In a loaded test run the main thread was still in `pool.submit` (starting the second
+    # chain's thread) when both chains had drawn, and Ctrl-C raised there escaped: the chains
+    # ran on to their end and nothing was kept. Here the interrupt is raised inside the
+    # second `submit`, once both chains have finished a chunk.
+    import _thread
+    import threading
+    import time
+
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("a thread for each of the 2 chains needs 2 cores")
+    s, fmap, frame, warm, _, starts = density
+    n_chunks, size = 8, 5
+    chunk_keys = np.stack([np.asarray(jax.random.split(k, 2))
+                           for k in jax.random.split(jax.random.PRNGKey(11), n_chunks)])
+    real, real_pool = chains.draw, chains.ThreadPoolExecutor
+    lock, drew, both_drew = threading.Lock(), set(), threading.Event()
+
+    def draw(*args):
+        out = jax.block_until_ready(real(*args))
+        with lock:
+            drew.add(threading.current_thread().name)
+            if len(drew) == 2:
+                both_drew.set()
+        return out
+
+    class Pool(real_pool):
+        def submit(self, fn, *args):
+            future = super().submit(fn, *args)
+            if args == (1,):
+                assert both_drew.wait(120.0)
+                _thread.interrupt_main()
+                for _ in range(12000):  # the KeyboardInterrupt is raised here, inside `submit`
+                    time.sleep(0.01)
+                raise AssertionError("Ctrl-C did not reach the main thread in 120 s")
+            return future
+
+    monkeypatch.setattr(chains, "draw", draw)
+    monkeypatch.setattr(chains, "ThreadPoolExecutor", Pool)
+    got = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
+                     n_chunks * size, size)
+    assert got.interrupted
+    assert not [t.name for t in threading.enumerate() if t.name.startswith("antherjax-chain")]
+    kept = got.positions.shape[1]
+    assert kept >= size and kept % size == 0
+    monkeypatch.setattr(chains, "draw", real)
+    monkeypatch.setattr(chains, "ThreadPoolExecutor", real_pool)
+    full = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
+                      n_chunks * size, size)
+    np.testing.assert_array_equal(got.positions, full.positions[:, :kept])

@@ -258,7 +258,7 @@ def test_cli_posterior_ctrl_c_keeps_the_finished_draws(capsys, monkeypatch):
 
     # Ctrl-C once every chain has finished a chunk (of 2 of 250 draws a chain; counting
     # chunks alone once fired before the slower chain had one, and nothing could be kept)
-    draw = interrupt_once_every_thread_has_run(chains.draw, 2, chains, monkeypatch)
+    draw = interrupt_once_every_thread_has_run(chains.draw, 2)
     monkeypatch.setattr(chains, "draw", draw)
     root = pathlib.Path(__file__).resolve().parents[2]
     code = main(["posterior", str(root / "data/demo/lily_closed_case_ii.csv"), "--L0", "2000",

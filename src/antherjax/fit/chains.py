@@ -170,38 +170,59 @@ def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup:
     size = min(chunk, draws)
     stop = threading.Event()
     lock = threading.Lock()
+    ended = threading.Condition()
+    running = [0]  # chains inside `one`: the main thread returns only once none is
     eps = [None] * chains
     done = [[] for _ in range(chains)]  # each chain's finished chunks, kept for an interrupt
 
     def one(i):
-        state, eps[i], imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec,
-                                     warmup)
-        for keys in chunk_keys:
-            if stop.is_set():
+        with ended:
+            running[0] += 1
+        try:
+            if stop.is_set():  # stopped before this chain began (workers < chains, Ctrl-C)
                 return
-            state, out = draw(keys[i], state, eps[i], imm, target, frame, free, spec, size)
-            done[i].append(jax.tree_util.tree_map(np.asarray, out))
-            if bar is not None:
-                with lock:
-                    bar.update(size)
+            state, eps[i], imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec,
+                                         warmup)
+            for keys in chunk_keys:
+                if stop.is_set():
+                    return
+                state, out = draw(keys[i], state, eps[i], imm, target, frame, free, spec,
+                                  size)
+                done[i].append(jax.tree_util.tree_map(np.asarray, out))
+                if bar is not None:
+                    with lock:
+                        bar.update(size)
+        finally:
+            with ended:
+                running[0] -= 1
+                ended.notify_all()
 
     workers = max(1, min(chains, os.cpu_count() or 1))
     interrupted = False
-    with ThreadPoolExecutor(workers, thread_name_prefix="antherjax-chain") as pool:
-        futures = [pool.submit(one, i) for i in range(chains)]
-        try:
-            pending = set(futures)
-            while pending:
-                finished, pending = wait(pending, POLL_S, FIRST_EXCEPTION)
-                for f in finished:
-                    f.result()  # a chain's error, raised as soon as it happens
-        except KeyboardInterrupt:
-            stop.set()
-            interrupted = True
-            wait(futures)  # the chains finish the chunk they are in
-        except BaseException:
-            stop.set()
-            raise
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="antherjax-chain")
+    # Ctrl-C reaches the main thread wherever it is, so the chains are started inside the
+    # try as well: in a loaded test run the main thread was still in `pool.submit` (in the
+    # second thread's `Thread.start`) when both chains had drawn a chunk, and the interrupt,
+    # raised there, escaped with the chains left running to their end. An interrupt there
+    # can also leave a started thread out of the pool's list, which its join then misses:
+    # the end is awaited on `running` instead.
+    try:
+        futures = []
+        for i in range(chains):
+            futures.append(pool.submit(one, i))
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, POLL_S, FIRST_EXCEPTION)
+            for f in finished:
+                f.result()  # a chain's error, raised as soon as it happens
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        stop.set()  # after an error or Ctrl-C, every chain stops at its next chunk
+        with ended:
+            while running[0]:  # a poll: a second Ctrl-C (raised from here) still gets in
+                ended.wait(POLL_S)
+        pool.shutdown(wait=True, cancel_futures=True)
     kept = min(len(d) for d in done)
     if interrupted and not kept:
         raise KeyboardInterrupt
