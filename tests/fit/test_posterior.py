@@ -81,17 +81,23 @@ def test_corner_plot_writes_a_png(tmp_path):
     post = Posterior(
         names=("lambda_plus", "phi"), samples={"lambda_plus": a, "phi": b},
         placement=np.zeros((2, 300, 3)), summary=summ, correlation=np.corrcoef(a.ravel(), b.ravel()),
-        divergences=0, draws=300, chains=2, warmup=100, case="II", time_s=1.0, noise_um=3.0,
+        divergences=6, draws=300, chains=2, warmup=100, case="II", time_s=1.0, noise_um=3.0,
         priors={}, laplace={"lambda_plus": (1.6, 0.03), "phi": (5.0, 0.25)}, step_size=(0.5, 0.5),
-        leapfrog_per_draw=3.0, acceptance=0.8, model_error=0.0, warnings=(), fit=None)
+        leapfrog_per_draw=3.0, acceptance=0.8, model_error=0.0, warnings=(), fit=None,
+        divergent=a > np.quantile(a, 0.99))
     path = tmp_path / "corner.png"
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.close(post.plot(str(path)))
+    fig = post.plot(str(path))
     assert path.stat().st_size > 10_000
+    # the divergent draws (the 1 % largest λ0⁺ here) are marked, every one of them
+    marks = [line for ax in fig.axes for line in ax.get_lines() if line.get_label() == "divergent"]
+    assert len(marks) == 1 and len(marks[0].get_xdata()) == int(post.divergent.sum()) == 6
+    assert "6 divergences (orange ×)" in fig._suptitle.get_text()
+    plt.close(fig)
     assert set(post.to_dict()) >= {"params", "correlation", "divergences", "draws", "chains",
                                    "case", "time_s"}
     assert set(post.to_dict()["params"]["phi"]) == {"mean", "sd", "q05", "q50", "q95", "rhat",
@@ -129,6 +135,8 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
         assert s["rhat"] < 1.05 and s["ess"] > 50, (name, s)
         assert s["q05"] < s["q50"] < s["q95"]
     assert post.divergences <= 4
+    assert post.divergent.shape == (post.chains, post.draws)
+    assert int(post.divergent.sum()) == post.divergences
     assert post.correlation[0, 1] < -0.9  # the λ0⁺–Φ ridge
     assert post.model_error < 0.1  # fixed-grid vs exact log-likelihood at checked draws
     assert post.samples["phi"].shape == (2, 1000) and post.case == fit.case

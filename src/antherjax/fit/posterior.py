@@ -168,8 +168,10 @@ class Posterior(eqx.Module):
     of the point fit), `step_size`, `leapfrog_per_draw`, `acceptance`, `model_error` (largest
     |Δ log-likelihood| between the fixed-grid and the exact adaptive wall at checked draws;
     inf where a checked draw has no admissible exact equilibrium, None in the JSON),
-    `warnings`, `fit` (the point fit, a `FitResult`), and `interrupted` (True when Ctrl-C
-    stopped the chains early: `draws` is then what they had finished, and `warnings` says so).
+    `warnings`, `fit` (the point fit, a `FitResult`), `interrupted` (True when Ctrl-C
+    stopped the chains early: `draws` is then what they had finished, and `warnings` says so),
+    and `divergent` (bool array (chains, draws): whether the NUTS transition to that draw
+    diverged; `plot()` marks those draws, which shows where the sampler struggled).
     """
 
     names: tuple
@@ -193,6 +195,7 @@ class Posterior(eqx.Module):
     warnings: tuple
     fit: object
     interrupted: bool = False
+    divergent: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -532,7 +535,8 @@ def sample_posterior(
                      "draws describe a model that does not fit this outline")
     if n_div:
         notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
-                     "follow parts of the posterior (near an admissibility bound or a kink); "
+                     "follow parts of the posterior (near a prior or admissibility bound, or a "
+                     "kink; Posterior.divergent and the corner plot show where); "
                      "treat the tails with care or raise warmup")
     for nm in fmap.names:
         s, pr = summary[nm], priors[nm]
@@ -569,6 +573,7 @@ def sample_posterior(
         step_size=tuple(float(v) for v in np.asarray(eps)),
         leapfrog_per_draw=float(steps.mean()), acceptance=float(acc.mean()),
         model_error=model_error, warnings=tuple(notes), fit=fit, interrupted=interrupted,
+        divergent=np.asarray(div, dtype=bool),
     )
 
 

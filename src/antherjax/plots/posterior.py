@@ -1,7 +1,9 @@
 """Corner plot of a [`antherjax.Posterior`][] (plain matplotlib): histograms of each free
 parameter on the diagonal, the pairs' draws below it, and the point fit's Laplace
 approximation (normal density, 1σ and 2σ ellipses) over them, every panel framed on the
-draws (the title says when the Laplace approximation reaches beyond that frame)."""
+draws (the title says when the Laplace approximation reaches beyond that frame). Draws reached
+by a divergent transition are marked (orange ×), all of them: where they gather is where the
+sampler could not follow the posterior."""
 
 from __future__ import annotations
 
@@ -35,6 +37,8 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
     lap = _laplace(post)
     rng = np.random.default_rng(0)
     flat = {n: np.asarray(post.samples[n]).ravel() for n in names}
+    div = (np.zeros(len(flat[names[0]]), bool) if post.divergent is None
+           else np.asarray(post.divergent, bool).ravel())
     total = len(flat[names[0]])
     pick = rng.choice(total, size=min(total, max_points), replace=False)
     # Every panel is framed on the draws: on a ridge the point fit's Laplace error bars can be
@@ -71,6 +75,9 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
                     ax.legend(fontsize=7, loc="upper right", frameon=False)
             else:
                 ax.plot(flat[b][pick], flat[a][pick], ".", ms=1.5, color="0.35", alpha=0.4)
+                if div.any():
+                    ax.plot(flat[b][div], flat[a][div], "x", ms=3, mew=0.7, color="C1",
+                            label="divergent")
                 if lap is not None:
                     m = lap[0][[j, i]]
                     c = lap[1][np.ix_([j, i], [j, i])]
@@ -91,7 +98,8 @@ def plot_corner(post, *, fig=None, path=None, bins: int = 40, max_points: int = 
             elif j > 0:
                 ax.set_yticklabels([])
     fig.suptitle(f"Posterior, case {post.case}: {post.chains} chains × {post.draws} draws, "
-                 f"{post.divergences} divergences (red: point fit ± 1σ, 2σ"
-                 + ("; it reaches beyond the frame" if wider else "") + ")", fontsize=10)
+                 f"{post.divergences} divergences" + (" (orange ×)" if div.any() else "")
+                 + ("" if lap is None else " (red: point fit ± 1σ, 2σ"
+                    + ("; it reaches beyond the frame" if wider else "") + ")"), fontsize=10)
     write(fig, path)
     return fig
