@@ -5,40 +5,37 @@ lost in JAX's garbage-collection callback."""
 import signal
 import sys
 
+import pytest
+
 import antherjax_launch
 
 
-class InterruptingFinder:
-    """A meta-path finder that raises Ctrl-C when `antherjax.cli` is imported."""
+def raise_ctrl_c():
+    raise KeyboardInterrupt
+
+
+def send_sigint():  # a real Ctrl-C: the handler runs, the import goes on
+    signal.raise_signal(signal.SIGINT)
+
+
+class CtrlCFinder:
+    """A meta-path finder that does `action` when `antherjax.cli` is imported."""
+
+    def __init__(self, action):
+        self.action = action
 
     def find_spec(self, name, path=None, target=None):
         if name == "antherjax.cli":
-            raise KeyboardInterrupt
+            self.action()
         return None
 
 
-def test_ctrl_c_while_the_package_imports_is_one_line(monkeypatch, capsys):
+# Raised in the import, Ctrl-C could land in a gc callback, which swallows it: a real one is
+# noted instead, the import finishes, and the command stops there.
+@pytest.mark.parametrize("action", [raise_ctrl_c, send_sigint])
+def test_ctrl_c_while_the_package_imports_is_one_line(action, monkeypatch, capsys):
     monkeypatch.delitem(sys.modules, "antherjax.cli", raising=False)
-    monkeypatch.setattr(sys, "meta_path", [InterruptingFinder()] + sys.meta_path)
-    assert antherjax_launch.main() == 130
-    assert capsys.readouterr().err == "antherjax: interrupted\n"
-
-
-class SignallingFinder:
-    """A meta-path finder that sends this process SIGINT (a real Ctrl-C) when `antherjax.cli`
-    is imported, and lets the import go on."""
-
-    def find_spec(self, name, path=None, target=None):
-        if name == "antherjax.cli":
-            signal.raise_signal(signal.SIGINT)
-        return None
-
-
-def test_ctrl_c_during_the_import_is_acted_on_after_it(monkeypatch, capsys):
-    # Raised in the import, it could land in a gc callback, which swallows it: it is noted
-    # instead, the import finishes, and the command stops there.
-    monkeypatch.delitem(sys.modules, "antherjax.cli", raising=False)
-    monkeypatch.setattr(sys, "meta_path", [SignallingFinder()] + sys.meta_path)
+    monkeypatch.setattr(sys, "meta_path", [CtrlCFinder(action)] + sys.meta_path)
     assert antherjax_launch.main() == 130
     assert capsys.readouterr().err == "antherjax: interrupted\n"
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
@@ -46,8 +43,7 @@ def test_ctrl_c_during_the_import_is_acted_on_after_it(monkeypatch, capsys):
 
 def test_the_entry_point_runs_the_cli(monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", ["antherjax", "--help"])
-    try:
+    with pytest.raises(SystemExit) as end:  # argparse's --help
         antherjax_launch.main()
-    except SystemExit as end:  # argparse's --help
-        assert end.code == 0
+    assert end.value.code == 0
     assert "usage: antherjax" in capsys.readouterr().out
