@@ -3,7 +3,7 @@ ridge is a bijection with unit Jacobian (so the density the chains see is the po
 unchanged), makes the ridge a straight line, and stays finite where the ridge leaves the prior
 or λ0⁺ crosses λ0⁻; the Cholesky frame maps the Laplace covariance to the identity; and the
 Newton anchors along the ridge are its exact equilibria; and an end of the posterior set by a
-failed solve is named."""
+failed solve, or by Φ's prior, is named."""
 
 import jax
 import jax.numpy as jnp
@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 import antherjax as aj
-from antherjax.fit.free import FreeMap
+from antherjax.fit.free import NAMES, FreeMap
 from antherjax.fit.likelihood import from_z, to_z
 from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
-from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, along_ridge, anchor_step, make_frame,
-                                 position, positions, ridge_anchors, ridge_log_curvature, shear,
-                                 solver_edges)
+from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, EDGE_STEP, along_ridge, anchor_step,
+                                 log_curvature, make_frame, position, positions, prior_edges,
+                                 ridge_anchors, ridge_log_curvature, shear, solver_edges)
 
 L0 = 2000.0
 FREE = FreeMap.of(("lambda_plus", "phi"))
@@ -148,3 +148,28 @@ def test_a_posterior_end_set_by_a_failed_solve_is_named(setup, lily):
                                "admissible equilibrium at lambda_plus = 1.19")
     assert solver_edges(zs, s.target, FREE, s.fast, lily, "II") == []
     assert solver_edges(zs, single, FREE, s.fast, lily, "III") == []  # no Newton in case III
+
+
+@pytest.mark.parametrize("gap, named", [(0.5 * EDGE_STEP, True), (5 * EDGE_STEP, False)])
+def test_a_posterior_end_set_by_phis_prior_is_named(setup, gap, named):
+    # Draws along the ridge down to `gap` above the λ0⁺ where it reaches Φ's upper prior
+    # bound: within one EDGE_STEP of it, that end is named; farther, nothing is.
+    s, _, _ = setup
+    off, wid = np.asarray(s.target.offset), np.asarray(s.target.width)
+    z0 = np.asarray(to_z(jnp.asarray(s.theta0), s.target, FREE.size))
+    p0 = np.asarray(FREE.set(np.asarray(s.target.p_base), z0))
+    m0, side = log_curvature(p0)
+    phi_high = float(np.exp(off[1] + wid[1]))
+    lam_star = (p0[NAMES.index("lambda_minus")]
+                + side * np.exp(m0) * (1 + p0[NAMES.index("beta")]) / phi_high)
+    lam_fit = p0[NAMES.index("lambda_plus")]
+    zs = np.stack([np.asarray(to_z(along_ridge(s.theta0, s.target, FREE, d), s.target, 2))
+                   for d in (lam_star + gap - lam_fit, 0.0, 0.1)])
+    notes = prior_edges(zs, s.target, FREE)
+    if named:
+        assert notes == [f"the posterior's lower end in lambda_plus ({lam_star + gap:.3g}) is "
+                         f"where its lambda_plus-phi ridge reaches phi's prior bound "
+                         f"({phi_high:.3g}): phi's prior, not the outline, ends it there; a "
+                         "wider phi prior (--prior phi=LOW:HIGH) moves it"]
+    else:
+        assert notes == []

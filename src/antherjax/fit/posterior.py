@@ -64,7 +64,7 @@ from .likelihood import (
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
-from .ridge import make_frame, positions, ridge_anchors, solver_edges
+from .ridge import make_frame, positions, prior_edges, ridge_anchors, solver_edges
 
 #: Default priors, (kind, low, high) in natural units. From the paper's Tables 1 and 2
 #: (data/table1_dimensional.csv, data/table2_dimensionless.csv): λ0⁺ over the Fig. 2 sweep
@@ -560,6 +560,7 @@ def sample_posterior(
                      "log-likelihood at checked draws: raise n_steps")
     if check:
         notes.extend(solver_edges(zs.reshape(-1, d), target, fmap, fast, params, fit.case))
+    notes.extend(prior_edges(zs.reshape(-1, d), target, fmap))
     for note in notes:
         _warnings.warn(note, stacklevel=2)
     laplace = {nm: (float(fit.values[nm]),

@@ -38,7 +38,8 @@ equilibria along the ridge, continued from the fit in steps of `ANCHOR_STEP` in 
 solve starts from the nearest ([`antherjax.fit.likelihood.nearest_anchor`][]). And because
 the check at draws cannot see such a cut (it re-solves points inside it), the posterior asks
 [`solver_edges`][antherjax.fit.ridge.solver_edges] whether its λ0⁺ range ends where an
-independent `aj.equilibrium` still finds the case.
+independent `aj.equilibrium` still finds the case. [`prior_edges`][antherjax.fit.ridge.prior_edges] names
+an end where the ridge runs out of Φ's prior instead.
 """
 
 from __future__ import annotations
@@ -283,4 +284,40 @@ def solver_edges(zs, target: Target, free: FreeMap, spec, params, case: str) -> 
                 f"has an admissible equilibrium at lambda_plus = {lam:.3g} beyond it; the "
                 "tail there is cut off")
             break
+    return notes
+
+
+def prior_edges(zs, target: Target, free: FreeMap) -> list:
+    """Ends of the posterior's λ0⁺ range set by Φ's prior (host).
+
+    At the draws (rows of `zs`, fit coordinates) with the least and the greatest λ0⁺, a step
+    of `EDGE_STEP` further along the ridge through each: where that takes Φ out of its prior
+    interval while λ0⁺ stays inside its own, the range ends because the ridge reaches a bound
+    of Φ's prior, not because the outline bounds λ0⁺ there. On the partial demo wall, whose
+    shape does not bound λ0⁺ from below, Φ's upper bound 50 ends it at λ0⁺ ≈ 1.05 (case II
+    goes on below; `fitting/posterior_geometry.py`); a wider Φ prior moves that end. λ0⁺'s
+    own bounds are reported by the posterior's quantile check. **Returns:** one sentence per
+    such end ([] unless λ0⁺ and Φ are both free)."""
+    zs = np.asarray(zs)
+    if not sheared(free) or len(zs) == 0:
+        return []
+    i_lam, i_phi = free.names.index("lambda_plus"), free.names.index("phi")
+    off, wid = np.asarray(target.offset), np.asarray(target.width)
+    notes = []
+    for end, row, step in (("lower", np.argmin(zs[:, i_lam]), -EDGE_STEP),
+                           ("upper", np.argmax(zs[:, i_lam]), EDGE_STEP)):
+        p = np.asarray(free.set(np.asarray(target.p_base), zs[row]))
+        m, side = log_curvature(p)
+        lam = p[_LPLUS] + step
+        if not (lam > 0 and 0.0 <= (np.log(lam) - off[i_lam]) / wid[i_lam] <= 1.0):
+            continue  # λ0⁺'s own prior ends there
+        with np.errstate(invalid="ignore", divide="ignore"):  # past λ0⁻ the ridge has no Φ
+            q = (log_phi_on_ridge(p, m, side * (lam - p[_LMINUS])) - off[i_phi]) / wid[i_phi]
+        if not (q < 0.0 or q > 1.0):
+            continue
+        bound = float(np.exp(off[i_phi] + wid[i_phi] * (q > 1.0)))
+        notes.append(
+            f"the posterior's {end} end in lambda_plus ({float(p[_LPLUS]):.3g}) is where its "
+            f"lambda_plus-phi ridge reaches phi's prior bound ({bound:.3g}): phi's prior, not "
+            "the outline, ends it there; a wider phi prior (--prior phi=LOW:HIGH) moves it")
     return notes
