@@ -26,9 +26,9 @@ import numpy as np
 
 import antherjax as aj
 from antherjax.fit.free import FreeMap
-from antherjax.fit.likelihood import from_z, to_z
+from antherjax.fit.likelihood import from_z
 from antherjax.fit.posterior import parse_priors, posterior_setup
-from antherjax.fit.ridge import along_ridge, ridge_log_curvature, shear
+from antherjax.fit.ridge import prior_position, ridge_log_curvature, shear, step_along_ridge
 from antherjax.model.params import FIELDS
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -74,11 +74,10 @@ def main():
                   f"sd across the ridge (phi_Phi) {across[sel].std():.4f}, divergent "
                   f"{int(div[sel].sum())}")
         low = int(np.argmin(lam))
-        with np.errstate(invalid="ignore", divide="ignore"):  # beyond the prior: NaN
-            step = along_ridge(theta[low], s.target, fmap, -0.005)
+        zz = step_along_ridge(z[low], s.target, fmap, -0.005)
+        q = prior_position(zz, s.target, fmap.size)
         text = "leaves phi's prior interval"
-        if np.all(np.isfinite(step)):
-            zz = np.asarray(to_z(jnp.asarray(step), s.target, fmap.size))
+        if np.all((q > 0) & (q < 1)):
             p = np.asarray(fmap.set(np.asarray(s.target.p_base), zz))
             eq = aj.equilibrium(params.replace(**{n: float(p[i]) for i, n in enumerate(FIELDS)}),
                                 float(np.exp(zz[0])), throw=False)

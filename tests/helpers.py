@@ -66,11 +66,9 @@ def interrupt_main_and_wait_for_the_stop(timeout: float = 120.0) -> None:
         raise AssertionError(f"run_chains did not stop its chains {timeout} s after Ctrl-C")
 
 
-def interrupt_once_every_thread_has_run(fn, threads: int):
-    """`fn` wrapped to send Ctrl-C once, when the calls of `threads` distinct threads have
-    returned, and to return only once `run_chains` has told the chains to stop
-    ([`interrupt_main_and_wait_for_the_stop`]). Counting calls alone is not enough for the
-    posterior's chains (one chain may be calls ahead of the other)."""
+def once_every_thread_has_called(fn, threads: int, then):
+    """`fn` wrapped to call `then()` once, in the calling thread, when the calls of `threads`
+    distinct threads have returned (before that call returns)."""
     import threading
 
     lock = threading.Lock()
@@ -84,7 +82,15 @@ def interrupt_once_every_thread_has_run(fn, threads: int):
             if fire:
                 fired.append(True)
         if fire:
-            interrupt_main_and_wait_for_the_stop()
+            then()
         return out
 
     return wrapped
+
+
+def interrupt_once_every_thread_has_run(fn, threads: int):
+    """`fn` wrapped to send Ctrl-C once, when the calls of `threads` distinct threads have
+    returned, and to return only once `run_chains` has told the chains to stop
+    ([`interrupt_main_and_wait_for_the_stop`]). Counting calls alone is not enough for the
+    posterior's chains (one chain may be calls ahead of the other)."""
+    return once_every_thread_has_called(fn, threads, interrupt_main_and_wait_for_the_stop)

@@ -147,6 +147,8 @@ def test_ctrl_c_while_the_chains_are_started_stops_them(density, monkeypatch):
     import threading
     import time
 
+    from helpers import once_every_thread_has_called
+
     if (os.cpu_count() or 1) < 2:
         pytest.skip("a thread for each of the 2 chains needs 2 cores")
     s, fmap, frame, warm, _, starts = density
@@ -154,15 +156,9 @@ def test_ctrl_c_while_the_chains_are_started_stops_them(density, monkeypatch):
     chunk_keys = np.stack([np.asarray(jax.random.split(k, 2))
                            for k in jax.random.split(jax.random.PRNGKey(11), n_chunks)])
     real, real_pool = chains.draw, chains.ThreadPoolExecutor
-    lock, drew, both_drew = threading.Lock(), set(), threading.Event()
-
-    def draw(*args):
-        out = jax.block_until_ready(real(*args))
-        with lock:
-            drew.add(threading.current_thread().name)
-            if len(drew) == 2:
-                both_drew.set()
-        return out
+    both_drew = threading.Event()
+    draw = once_every_thread_has_called(lambda *args: jax.block_until_ready(real(*args)), 2,
+                                        both_drew.set)
 
     class Pool(real_pool):
         def submit(self, fn, *args):

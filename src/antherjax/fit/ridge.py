@@ -148,17 +148,25 @@ def make_frame(theta0, cov, target: Target, free: FreeMap) -> Frame:
     return Frame(phi0, jnp.asarray(chol), m0, side)
 
 
-def along_ridge(theta, target: Target, free: FreeMap, d_lambda: float) -> np.ndarray:
-    """The position θ moved by `d_lambda` in λ0⁺ along the ridge through it (m, the other
-    free parameters and the placement kept; host). Outside Φ's prior interval the result's
-    Φ entry is not finite."""
-    z = np.array(to_z(jnp.asarray(theta), target, free.size))
+def step_along_ridge(z, target: Target, free: FreeMap, d_lambda: float) -> np.ndarray:
+    """Fit coordinates `z` moved by `d_lambda` in λ0⁺ along the ridge through them (m, the
+    other free parameters and the placement kept; host). Past λ0⁻ the Φ entry is NaN."""
+    z = np.array(z, dtype=float)
     p = np.asarray(free.set(np.asarray(target.p_base), z))
     m, side = log_curvature(p)
     lam = p[_LPLUS] + d_lambda
-    z[free.names.index("lambda_plus")] = np.log(lam)
     with np.errstate(divide="ignore", invalid="ignore"):
+        z[free.names.index("lambda_plus")] = np.log(lam)
         z[free.names.index("phi")] = log_phi_on_ridge(p, m, side * (lam - p[_LMINUS]))
+    return z
+
+
+def along_ridge(theta, target: Target, free: FreeMap, d_lambda: float) -> np.ndarray:
+    """The position θ moved by `d_lambda` in λ0⁺ along the ridge through it
+    ([`step_along_ridge`][antherjax.fit.ridge.step_along_ridge] in θ; host). Outside Φ's
+    prior interval the result's Φ entry is not finite."""
+    z = step_along_ridge(np.asarray(to_z(jnp.asarray(theta), target, free.size)), target,
+                         free, d_lambda)
     return from_z(z, np.asarray(target.offset), np.asarray(target.width), free.size)
 
 
@@ -234,6 +242,21 @@ EDGE_STEP = 0.02
 EDGE_TOL = 1e-3
 
 
+def extreme_steps(zs, free: FreeMap):
+    """(end, row, step) for the edge checks: the draws (rows of `zs`) with the least and the
+    greatest λ0⁺, each with a step of `EDGE_STEP` beyond it."""
+    i_lam = free.names.index("lambda_plus")
+    return (("lower", int(np.argmin(zs[:, i_lam])), -EDGE_STEP),
+            ("upper", int(np.argmax(zs[:, i_lam])), EDGE_STEP))
+
+
+def prior_position(z, target: Target, k: int) -> np.ndarray:
+    """Where the `k` free entries of fit coordinates `z` lie in their prior intervals: 0 and 1
+    at the bounds, outside [0, 1] beyond them, NaN where undefined."""
+    with np.errstate(invalid="ignore"):
+        return (np.asarray(z[:k]) - np.asarray(target.offset)) / np.asarray(target.width)
+
+
 @program("posterior-edge-probe", static_argnums=(2,))
 def probe_wall(p, anchor, spec):
     """The likelihood's fixed-grid equilibrium at `p`, as the posterior solves it: (u, ok)."""
@@ -256,15 +279,13 @@ def solver_edges(zs, target: Target, free: FreeMap, spec, params, case: str) -> 
     zs = np.asarray(zs)
     if not sheared(free) or case == "III" or len(zs) == 0:
         return []
-    k, i_lam = free.size, free.names.index("lambda_plus")
-    off, wid = np.asarray(target.offset), np.asarray(target.width)
+    i_lam = free.names.index("lambda_plus")
     notes = []
-    for end, row, step in (("lower", np.argmin(zs[:, i_lam]), -EDGE_STEP),
-                           ("upper", np.argmax(zs[:, i_lam]), EDGE_STEP)):
-        theta = along_ridge(from_z(zs[row], off, wid, k), target, free, step)
-        if not np.all(np.isfinite(theta)):
+    for end, row, step in extreme_steps(zs, free):
+        z = step_along_ridge(zs[row], target, free, step)
+        q = prior_position(z, target, free.size)
+        if not np.all((q > 0) & (q < 1)):
             continue  # beyond the prior
-        z = np.asarray(to_z(jnp.asarray(theta), target, k))
         p = np.asarray(free.set(np.asarray(target.p_base), z))
         par = params.replace(**{n: float(p[i]) for i, n in enumerate(FIELDS)})
         lam = float(p[_LPLUS])
@@ -304,20 +325,16 @@ def prior_edges(zs, target: Target, free: FreeMap) -> list:
     i_lam, i_phi = free.names.index("lambda_plus"), free.names.index("phi")
     off, wid = np.asarray(target.offset), np.asarray(target.width)
     notes = []
-    for end, row, step in (("lower", np.argmin(zs[:, i_lam]), -EDGE_STEP),
-                           ("upper", np.argmax(zs[:, i_lam]), EDGE_STEP)):
-        p = np.asarray(free.set(np.asarray(target.p_base), zs[row]))
-        m, side = log_curvature(p)
-        lam = p[_LPLUS] + step
-        if not (lam > 0 and 0.0 <= (np.log(lam) - off[i_lam]) / wid[i_lam] <= 1.0):
-            continue  # λ0⁺'s own prior ends there
-        with np.errstate(invalid="ignore", divide="ignore"):  # past λ0⁻ the ridge has no Φ
-            q = (log_phi_on_ridge(p, m, side * (lam - p[_LMINUS])) - off[i_phi]) / wid[i_phi]
-        if not (q < 0.0 or q > 1.0):
-            continue
-        bound = float(np.exp(off[i_phi] + wid[i_phi] * (q > 1.0)))
+    for end, row, step in extreme_steps(zs, free):
+        q = prior_position(step_along_ridge(zs[row], target, free, step), target, free.size)
+        if not 0.0 <= q[i_lam] <= 1.0:
+            continue  # λ0⁺'s own prior ends there (or λ0⁺ ≤ 0)
+        if not (q[i_phi] < 0.0 or q[i_phi] > 1.0):
+            continue  # inside Φ's prior, or past λ0⁻, where the ridge has no Φ
+        p_lam = float(np.exp(zs[row, i_lam]))
+        bound = float(np.exp(off[i_phi] + wid[i_phi] * (q[i_phi] > 1.0)))
         notes.append(
-            f"the posterior's {end} end in lambda_plus ({float(p[_LPLUS]):.3g}) is where its "
+            f"the posterior's {end} end in lambda_plus ({p_lam:.3g}) is where its "
             f"lambda_plus-phi ridge reaches phi's prior bound ({bound:.3g}): phi's prior, not "
             "the outline, ends it there; a wider phi prior (--prior phi=LOW:HIGH) moves it")
     return notes
