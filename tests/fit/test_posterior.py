@@ -104,6 +104,27 @@ def test_corner_plot_writes_a_png(tmp_path):
                                                     "ess"}
 
 
+def test_the_point_fits_warnings_are_carried_once():
+    from types import SimpleNamespace
+
+    from antherjax.fit.diagnostics import DOWN_WEIGHTED
+    from antherjax.fit.posterior import fit_notes
+
+    reversed_ = "the outline runs from the tip to the base (...)"
+    outliers = "2 of 60 points are outliers (...): points 4, 9" + DOWN_WEIGHTED
+    good = SimpleNamespace(adequate=True, warnings=(outliers, reversed_))
+    notes = fit_notes(good)
+    assert notes == ["point fit: 2 of 60 points are outliers (...): points 4, 9; mis-clicks? "
+                     "they are left out of the likelihood", f"point fit: {reversed_}"]
+    # an inadequate fit: its reason first, once, then the rest
+    units = "traced length 10x the fitted wall: wrong units or a wrong L0?"
+    bad = SimpleNamespace(adequate=False, warnings=("the rms is 9x the noise", units, reversed_))
+    notes = fit_notes(bad)
+    assert notes[0].startswith(f"the point fit this posterior starts from is not adequate "
+                               f"({units})")
+    assert notes[1:] == ["point fit: the rms is 9x the noise", f"point fit: {reversed_}"]
+
+
 # ----------------------------------------------------------------------------- sampling
 @pytest.fixture(scope="module")
 def synthetic(lily, lily_transitions):
@@ -243,8 +264,14 @@ def test_cli_posterior_json(tmp_path, capsys):
     import pathlib
 
     root = pathlib.Path(__file__).resolve().parents[2]
+    # traced tip -> base, as users sometimes do: the point fit's warning reaches the posterior
+    lines = (root / path).read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")] + ["x,y"]
+    rows = [ln for ln in lines if ln and not ln.startswith("#") and ln != "x,y"]
+    flipped = tmp_path / "tip_to_base.csv"
+    flipped.write_text("\n".join(head + rows[::-1]) + "\n")
     plot = tmp_path / "corner.png"
-    code = main(["posterior", str(root / path), "--L0", "2000", "--draws", "200", "--warmup",
+    code = main(["posterior", str(flipped), "--L0", "2000", "--draws", "200", "--warmup",
                  "150", "--prior", "phi=1:50", "--plot", str(plot), "--json"])
     out, _ = capsys.readouterr()
     assert code == 0
@@ -255,6 +282,8 @@ def test_cli_posterior_json(tmp_path, capsys):
     assert data["correlation"]["phi"]["lambda_plus"] < -0.9
     assert isinstance(data["divergences"], int) and data["time_s"] > 0
     assert plot.stat().st_size > 10_000
+    assert any(w.startswith("point fit: the outline runs from the tip to the base")
+               for w in data["warnings"])
 
 
 @pytest.mark.slow

@@ -65,6 +65,9 @@ RUNS_Z = 3.0
 OUTLIER_SHARE = 0.2
 #: Robust scale from the median absolute distance.
 MAD = 1.4826
+# How a robust point fit treats the points it names as outliers; the posterior, which leaves
+# them out of its likelihood, says so instead.
+DOWN_WEIGHTED = "; mis-clicks? they are down-weighted by the robust loss"
 
 
 def outline_noise(xy) -> float:
@@ -185,7 +188,7 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
                  f"{', '.join(str(int(i)) for i in outl[:12])}"
                  + (" ..." if outl.size > 12 else ""))
         if robust:
-            warnings.append(named + "; mis-clicks? they are down-weighted by the robust loss")
+            warnings.append(named + DOWN_WEIGHTED)
         else:
             bad.append(named + "; mis-clicks? they pull this least-squares fit: refit with a "
                        "robust loss (the default, cauchy)")

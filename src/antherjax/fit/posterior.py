@@ -57,6 +57,7 @@ from ..model.params import AntherParams
 from ..solvers.numerics import DEFAULT
 from .chains import import_blackjax, run_chains
 from .curve import WallSpec, sensitivity
+from .diagnostics import DOWN_WEIGHTED
 from .free import FreeMap
 from .geometry import rotate
 from .likelihood import (
@@ -383,6 +384,24 @@ def inadequacy(fit) -> str:
     return (units or ws or ["see its warnings"])[0]
 
 
+def fit_notes(fit) -> list[str]:
+    """What the point fit's checks found, as warnings of its posterior: its inadequacy first
+    (the draws are then of a model that does not describe the outline), then its other
+    warnings, each once. They hold for the posterior too — an outline traced tip → base is
+    sampled the right way round, a partly traced closed wall can slide along its missing
+    part — except that the points it names as outliers are left out of the likelihood here,
+    not down-weighted."""
+    notes, why = [], inadequacy(fit)
+    if not fit.adequate:
+        notes.append(f"the point fit this posterior starts from is not adequate ({why}): the "
+                     "draws describe a model that does not fit this outline")
+    for w in fit.warnings:
+        if fit.adequate or w != why:
+            w = w.replace(DOWN_WEIGHTED, "; mis-clicks? they are left out of the likelihood")
+            notes.append(f"point fit: {w}")
+    return notes
+
+
 def sample_posterior(
     outline,
     L0_um: float,
@@ -426,8 +445,9 @@ def sample_posterior(
 
     **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100, a
     posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
-    Newton solve rather than by the model ([`antherjax.fit.ridge.solver_edges`][]) are
-    reported in `warnings` (and warned).
+    Newton solve rather than by the model ([`antherjax.fit.ridge.solver_edges`][]) or by
+    Φ's prior ([`antherjax.fit.ridge.prior_edges`][]) are reported in `warnings` (and warned),
+    after the point fit's own warnings ("point fit: ...", `fit_notes`).
     Ctrl-C while the chains draw stops them at the end of their chunk and returns the draws
     they finished (`interrupted`, and a warning); during the warm-up it raises
     KeyboardInterrupt.
@@ -529,10 +549,7 @@ def sample_posterior(
     if interrupted:
         notes.append(f"interrupted (Ctrl-C) after {draws} of {asked} draws a chain: the summary "
                      "is of those draws")
-    if not fit.adequate:  # the draws are then of a model that does not describe the outline
-        notes.append(f"the point fit this posterior starts from is not adequate "
-                     f"({inadequacy(fit)}): the "
-                     "draws describe a model that does not fit this outline")
+    notes.extend(fit_notes(fit))
     if n_div:
         notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
                      "follow parts of the posterior (near a prior or admissibility bound, or a "
