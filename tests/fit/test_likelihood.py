@@ -71,3 +71,62 @@ def test_the_wall_is_solved_far_along_the_ridge(setup, far):
     exact = float(ll_batch(z, s.target, fmap, s.exact)[0])
     assert np.isfinite(exact)
     assert fast == pytest.approx(exact, abs=0.05 + 1e-3 * abs(exact))
+
+
+def test_case_ii_opens_to_the_free_arc_where_its_contact_force_turns_negative(
+        setup, lily, lily_transitions):
+    # Below the opening λ0⁺ case II's contact force is negative (inadmissible) and the wall
+    # is the free arc of case III; the two coincide at the opening (F = 0). A case II
+    # posterior whose likelihood stopped there was cut off by a cliff (−∞) where the outline
+    # fits both; with `opens` it goes on, continuously, on the arc.
+    import jax.numpy as jnp
+
+    from antherjax.fit.likelihood import fast_wall, ll_batch, nearest_anchor, open_arc
+    from antherjax.model import rod
+
+    s = setup
+    if s.exact.case != 2:
+        pytest.skip("case II's opening")
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    lam_open = float(lily_transitions.opening)  # at the lily's parameters, Φ its own
+    p_lily = np.array(s.target.p_base)
+    p_lily[rod.PHI] = lily.phi
+
+    def z_at(lam):
+        z = np.array(s.theta0)
+        z[0], z[1] = np.log(lam), np.log(lily.phi)
+        return z[None]
+
+    def p_at(lam):
+        p = p_lily.copy()
+        p[rod.LAMBDA_PLUS] = lam
+        return jnp.asarray(p)
+
+    below, above = lam_open - 1e-4, lam_open + 1e-4
+    # the fixed-grid wall opens within 1e-5 of the exact opening too (RK4 on 16 steps)
+    forces = [float(fast_wall(p_at(lam_open + h), *nearest_anchor(s.target.anchor,
+                                                                 p_at(lam_open + h)),
+                              s.fast).u[1]) for h in (-1e-5, 1e-5)]
+    assert forces[0] < 0 < forces[1]
+    shut = s.fast._replace(opens=False)
+    w_shut = fast_wall(p_at(below), *nearest_anchor(s.target.anchor, p_at(below)), shut)
+    assert not bool(w_shut.ok) and float(w_shut.u[1]) < 0  # F < 0: case II inadmissible
+    w = fast_wall(p_at(below), *nearest_anchor(s.target.anchor, p_at(below)), s.fast)
+    arc, arc_ok = open_arc(p_at(below), s.fast)
+    assert bool(w.ok) and bool(arc_ok)
+    np.testing.assert_array_equal(np.asarray(w.curve.nodes), np.asarray(arc.nodes))
+    # continuous across the opening: case II's wall just above it is the arc just below
+    w_above = fast_wall(p_at(above), *nearest_anchor(s.target.anchor, p_at(above)), s.fast)
+    assert bool(w_above.ok) and 0 < float(w_above.u[1]) < 1e-2
+    assert np.max(np.abs(np.asarray(w_above.curve.nodes) - np.asarray(arc.nodes))) < 1e-3
+    # and so is the likelihood, on the fixed-grid and on the exact wall: its change across
+    # the opening shrinks with the step (a kink there, not a jump)
+    for spec in (s.fast, s.exact):
+        def across(h):
+            lo, hi = (float(ll_batch(jnp.asarray(z_at(lam)), s.target, fmap, spec)[0])
+                      for lam in (lam_open - h, lam_open + h))
+            assert np.isfinite(lo) and np.isfinite(hi)
+            return abs(lo - hi)
+
+        assert across(1e-5) < 0.2 * across(1e-4), spec
+    assert float(ll_batch(jnp.asarray(z_at(below)), s.target, fmap, shut)[0]) == -np.inf

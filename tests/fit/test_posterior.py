@@ -157,6 +157,7 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
         assert s["q05"] < s["q50"] < s["q95"]
     assert post.divergences <= 4
     assert post.divergent.shape == (post.chains, post.draws)
+    assert post.opened.shape == post.divergent.shape and not post.opened.any()
     assert int(post.divergent.sum()) == post.divergences
     assert post.correlation[0, 1] < -0.9  # the λ0⁺–Φ ridge
     assert post.model_error < 0.1  # fixed-grid vs exact log-likelihood at checked draws
@@ -195,6 +196,28 @@ def test_the_curled_walls_ridge_mixes(lily):
         assert s["rhat"] < 1.05 and s["ess"] > 100, (name, s)
     lam = post.samples["lambda_plus"]
     assert lam.max() > 1.95 and lam.min() < 1.8  # both ends of the ridge are reached
+
+
+@pytest.mark.slow
+def test_a_wall_just_closed_is_sampled_across_the_opening(lily, lily_transitions):
+    # A case II wall 0.005 in λ0⁺ above the opening (contact force 0.04): part of its
+    # posterior has the wall open. The case II likelihood alone fell to −∞ there, a cliff
+    # where the outline fits both (80 divergent transitions of 1000, measured 2026-12-20);
+    # opened to case III's free arc it goes on, and the draws there are named.
+    out, eq = aj.synthetic_outline(lily, float(lily_transitions.opening) + 0.005, L0, n=60,
+                                   noise_um=3.0, rotation=0.4, seed=3,
+                                   transitions=lily_transitions)
+    assert eq.case == "II"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=500,
+                                   chains=2, seed=0)
+    assert post.case == "II" and post.opened.shape == (2, 500)
+    assert post.opened.any() and not post.opened.all()
+    assert post.divergences <= 10
+    assert post.model_error < 0.1  # the exact wall opens too
+    assert any("draws are open walls" in w for w in post.warnings)
+    assert post.to_dict()["opened"] == int(post.opened.sum())
 
 
 @pytest.mark.slow

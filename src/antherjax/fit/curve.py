@@ -33,6 +33,7 @@ class WallSpec(NamedTuple):
     formulation: str
     numerics: Numerics
     n_model: int = 161  # polyline points, equally spaced in s
+    opens: bool = False  # case II opens to case III where its contact force is negative
 
 
 class CaseState(NamedTuple):

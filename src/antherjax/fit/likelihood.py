@@ -69,6 +69,7 @@ class FastWall(NamedTuple):
     formulation: str = "thin"
     n_steps: int = 16
     numerics: Numerics = FAST_NUMERICS
+    opens: bool = False  # case II opens to case III where its contact force is negative
 
 
 def rk4_path(state0, p, force, scale, formulation, n_steps):
@@ -259,12 +260,7 @@ def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
     case = spec.case
     lam_f, dth_f = rod.free_state(p, spec.formulation)
     if case == 3:
-        curve = arc_curve(p[rod.X0], jnp.zeros(()), rod.clamp_angle(p), lam_f, dth_f, 1.0,
-                          spec.n_steps)
-        min_x = rod.arc_min_x(p[rod.X0], rod.clamp_angle(p), lam_f, dth_f, 1.0)
-        bad = shooting.inadmissibility(3, jnp.zeros(()), jnp.array(jnp.nan),
-                                       rod.clamp_angle(p) + dth_f, min_x)
-        ok = (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+        curve, ok = open_arc(p, spec)
         return WallOut(curve, jnp.zeros(3), ok)
     guess = u_anchor + sens @ (jax.lax.stop_gradient(p) - p_anchor)
     static = (case, spec.formulation, spec.n_steps, spec.numerics)
@@ -285,8 +281,25 @@ def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
         min_x = jnp.minimum(min_x, rod.arc_min_x(path[-1, 0], path[-1, 2], lam_f, dth_f,
                                                  1.0 - contact_s))
     bad = shooting.inadmissibility(case, u[1], contact_s, tip, min_x)
-    ok = (delta < spec.numerics.newton_tol) & (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+    converged = delta < spec.numerics.newton_tol
+    ok = converged & (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+    if case == 2 and spec.opens:
+        arc, arc_ok = open_arc(p, spec)
+        opened = converged & (u[1] < 0.0) & arc_ok
+        curve = jax.tree_util.tree_map(lambda a, b: jnp.where(opened, b, a), curve, arc)
+        ok = ok | opened
     return WallOut(curve, u, ok)
+
+
+def open_arc(p, spec):
+    """The free arc of case III on `spec.n_steps` segments, and whether it is admissible."""
+    lam_f, dth_f = rod.free_state(p, spec.formulation)
+    curve = arc_curve(p[rod.X0], jnp.zeros(()), rod.clamp_angle(p), lam_f, dth_f, 1.0,
+                      spec.n_steps)
+    min_x = rod.arc_min_x(p[rod.X0], rod.clamp_angle(p), lam_f, dth_f, 1.0)
+    bad = shooting.inadmissibility(3, jnp.zeros(()), jnp.array(jnp.nan),
+                                   rod.clamp_angle(p) + dth_f, min_x)
+    return curve, (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
 
 
 class Data(NamedTuple):
@@ -324,8 +337,16 @@ def distances_um(z, free: FreeMap, p_base, anchor, data: Data, spec):
     cx, cy, state, ok = case_wall(p, p_anchor, u_anchor, sens, spec)
     bad = shooting.inadmissibility(spec.case, state.contact_force, state.contact_s,
                                    state.tip_angle, state.min_x)
+    good = ok & (bad == 0)
+    if spec.case == 2 and spec.opens:
+        ax, ay, arc, _ = case_wall(p, p_anchor, u_anchor, sens, spec._replace(case=3))
+        arc_bad = shooting.inadmissibility(3, arc.contact_force, arc.contact_s, arc.tip_angle,
+                                           arc.min_x)
+        opened = ok & (state.contact_force < 0.0) & (arc_bad == 0)
+        cx, cy = jnp.where(opened, ax, cx), jnp.where(opened, ay, cy)
+        good = good | opened
     d = signed_distance(to_model_frame(data.points, rot, t), cx, cy) * data.L0_um
-    return d, ok & (bad == 0) & jnp.all(jnp.isfinite(d))
+    return d, good & jnp.all(jnp.isfinite(d))
 
 
 def log_likelihood(z, free: FreeMap, p_base, anchor, data: Data, spec):
@@ -417,6 +438,19 @@ def ll_batch(zs, target, free, spec):
     callers keep only finite values, or refuse a NaN with a one-line error."""
     return jax.vmap(lambda z: log_likelihood(z, free, target.p_base, target.anchor, target.data,
                                              spec))(zs)
+
+
+@program("posterior-opened", static_argnums=(2, 3))
+def opened_batch(zs, target, free, spec):
+    """Whether the fixed-grid wall at each fit-coordinate row of `zs` is case II opened to
+    the free arc (`spec.opens`, where case II's contact force is negative)."""
+
+    def one(z):
+        p, _, _ = free.unpack(z, target.p_base)
+        w = fast_wall(p, *nearest_anchor(target.anchor, p), spec)
+        return w.ok & (w.u[1] < 0.0)
+
+    return jax.vmap(one)(zs)
 
 
 @program("posterior-laplace", static_argnums=(2, 3))

@@ -61,7 +61,7 @@ from .diagnostics import DOWN_WEIGHTED
 from .free import FreeMap
 from .geometry import rotate
 from .likelihood import (
-    Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch, to_z,
+    Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch, opened_batch, to_z,
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
@@ -171,8 +171,11 @@ class Posterior(eqx.Module):
     inf where a checked draw has no admissible exact equilibrium, None in the JSON),
     `warnings`, `fit` (the point fit, a `FitResult`), `interrupted` (True when Ctrl-C
     stopped the chains early: `draws` is then what they had finished, and `warnings` says so),
-    and `divergent` (bool array (chains, draws): whether the NUTS transition to that draw
-    diverged; `plot()` marks those draws, which shows where the sampler struggled).
+    `divergent` (bool array (chains, draws): whether the NUTS transition to that draw
+    diverged; `plot()` marks those draws, which shows where the sampler struggled), and
+    `opened` (bool array (chains, draws), case II only: the wall at that draw is case III's
+    free arc, because case II's contact force would be negative there — the posterior runs
+    across the opening; JSON `opened`, the number of such draws).
     """
 
     names: tuple
@@ -197,6 +200,7 @@ class Posterior(eqx.Module):
     fit: object
     interrupted: bool = False
     divergent: np.ndarray | None = None
+    opened: np.ndarray | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -220,6 +224,7 @@ class Posterior(eqx.Module):
             "model_error": self.model_error if math.isfinite(self.model_error) else None,
             "warnings": list(self.warnings),
             "interrupted": self.interrupted,
+            "opened": None if self.opened is None else int(np.sum(self.opened)),
         }
 
     def plot(self, path: str | None = None, *, fig=None):
@@ -352,8 +357,8 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
         w[1:] += 0.5 * seg
         w = np.where(keep, w, 0.0)
     w = w * n / w.sum()
-    exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS)
-    fast = FastWall(case, params.formulation, n_steps)
+    exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS, opens=case == 2)
+    fast = FastWall(case, params.formulation, n_steps, opens=case == 2)
     sens = sensitivity(jnp.asarray(p_fit), jnp.asarray(u_fit), exact)
     offset, width = prior_map(fmap, priors)
     lam_prior, phi_prior = (priors.get(n, Prior("", 0.0, math.inf)) for n in ("lambda_plus", "phi"))
@@ -447,7 +452,10 @@ def sample_posterior(
     posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
     Newton solve rather than by the model ([`antherjax.fit.ridge.solver_edges`][]) or by
     Φ's prior ([`antherjax.fit.ridge.prior_edges`][]) are reported in `warnings` (and warned),
-    after the point fit's own warnings ("point fit: ...", `fit_notes`).
+    after the point fit's own warnings ("point fit: ...", `fit_notes`). In case II the wall
+    opens to case III's free arc where case II's contact force would be negative (the two
+    meet at F = 0, so the posterior runs on across the opening); such draws are marked in
+    `Posterior.opened` and counted in a warning.
     Ctrl-C while the chains draw stops them at the end of their chunk and returns the draws
     they finished (`interrupted`, and a warning); during the warm-up it raises
     KeyboardInterrupt.
@@ -544,6 +552,10 @@ def sample_posterior(
         outside = int(np.sum(~np.isfinite(ll_exact) & np.isfinite(ll_fast)))
         if outside:
             model_error = math.inf
+    opened = None
+    if fast.opens:
+        opened = np.asarray(opened_batch(jnp.asarray(zs.reshape(-1, d)), target, fmap, fast)
+                            ).reshape(chains, draws)
     n_div = int(div.sum())
     notes = []
     if interrupted:
@@ -568,6 +580,11 @@ def sample_posterior(
         if min(pos_lo, pos_hi) < 0.02 * span:
             notes.append(f"the posterior of {nm} reaches its prior bound ({pr.low:g}:{pr.high:g}): "
                          "the data do not bound it there, the prior does")
+    if opened is not None and opened.any():
+        notes.append(f"{int(opened.sum())} of {chains * draws} draws are open walls: there "
+                     "case II's contact force would be negative, and the wall is case III's "
+                     "free arc, which it meets at the opening; the posterior runs across the "
+                     "opening (Posterior.opened)")
     if model_error == math.inf:
         notes.append(f"{outside} of {len(idx)} checked draws lie where the exact wall has no "
                      f"admissible case {fit.case} equilibrium: the fixed-grid wall admits what "
@@ -591,7 +608,7 @@ def sample_posterior(
         step_size=tuple(float(v) for v in np.asarray(eps)),
         leapfrog_per_draw=float(steps.mean()), acceptance=float(acc.mean()),
         model_error=model_error, warnings=tuple(notes), fit=fit, interrupted=interrupted,
-        divergent=np.asarray(div, dtype=bool),
+        divergent=np.asarray(div, dtype=bool), opened=opened,
     )
 
 
