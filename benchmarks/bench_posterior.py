@@ -29,7 +29,8 @@ import numpy as np
 import antherjax as aj
 from antherjax.fit.free import FreeMap
 from antherjax.fit.likelihood import make_log_density
-from antherjax.fit.posterior import parse_priors, posterior_setup
+from antherjax.fit.posterior import posterior_setup
+from antherjax.fit.priors import parse_priors
 from timing import first_and_best as best_of
 
 HERE = os.path.dirname(os.path.abspath(__file__))

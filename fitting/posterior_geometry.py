@@ -27,7 +27,8 @@ import numpy as np
 import antherjax as aj
 from antherjax.fit.free import FreeMap
 from antherjax.fit.likelihood import from_z
-from antherjax.fit.posterior import parse_priors, posterior_setup
+from antherjax.fit.posterior import posterior_setup
+from antherjax.fit.priors import parse_priors
 from antherjax.fit.ridge import prior_position, ridge_log_curvature, shear, step_along_ridge
 from antherjax.model.params import FIELDS
 

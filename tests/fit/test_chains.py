@@ -14,7 +14,8 @@ import antherjax as aj
 from antherjax.fit import chains
 from antherjax.fit.chains import DependencyError, import_blackjax, run_chains
 from antherjax.fit.free import FreeMap
-from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
+from antherjax.fit.posterior import laplace_cov, posterior_setup
+from antherjax.fit.priors import parse_priors
 from antherjax.fit.ridge import make_frame
 
 L0 = 2000.0

@@ -8,21 +8,32 @@ import pytest
 import antherjax as aj
 from antherjax.fit.free import FreeMap
 from antherjax.fit.likelihood import value_and_grad_batch
-from antherjax.fit.posterior import parse_priors, posterior_setup
+from antherjax.fit.posterior import posterior_setup
+from antherjax.fit.priors import parse_priors
 
 L0 = 2000.0
 
 
-@pytest.fixture(scope="module", params=[(1.9, "I"), (1.5, "II"), (1.3, "III")],
-                ids=["I", "II", "III"])
-def setup(request, lily, lily_transitions):
-    lam, case = request.param
+def setup_of(lily, transitions, lam, case):
     out, eq = aj.synthetic_outline(lily, lam, L0, n=40, noise_um=2.0, rotation=0.3, seed=5,
-                                   transitions=lily_transitions)
+                                   transitions=transitions)
     assert eq.case == case
     fmap = FreeMap.of(("lambda_plus", "phi"))
     fit = aj.fit_outline(out, L0, lily, free=fmap.names, cases=(case,))
     return posterior_setup(out, L0, lily, fit, fmap, parse_priors(fmap, None))
+
+
+CASES = {"I": 1.9, "II": 1.5, "III": 1.3}
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def setup(request, lily, lily_transitions):
+    return setup_of(lily, lily_transitions, CASES[request.param], request.param)
+
+
+@pytest.fixture(scope="module")
+def case_ii(lily, lily_transitions):
+    return setup_of(lily, lily_transitions, CASES["II"], "II")
 
 
 @pytest.mark.parametrize("offset", [0.0, 1.0])
@@ -74,7 +85,7 @@ def test_the_wall_is_solved_far_along_the_ridge(setup, far):
 
 
 def test_case_ii_opens_to_the_free_arc_where_its_contact_force_turns_negative(
-        setup, lily, lily_transitions):
+        case_ii, lily, lily_transitions):
     # Below the opening λ0⁺ case II's contact force is negative (inadmissible) and the wall
     # is the free arc of case III; the two coincide at the opening (F = 0). A case II
     # posterior whose likelihood stopped there was cut off by a cliff (−∞) where the outline
@@ -84,9 +95,7 @@ def test_case_ii_opens_to_the_free_arc_where_its_contact_force_turns_negative(
     from antherjax.fit.likelihood import fast_wall, ll_batch, nearest_anchor, open_arc
     from antherjax.model import rod
 
-    s = setup
-    if s.exact.case != 2:
-        pytest.skip("case II's opening")
+    s = case_ii
     fmap = FreeMap.of(("lambda_plus", "phi"))
     lam_open = float(lily_transitions.opening)  # at the lily's parameters, Φ its own
     p_lily = np.array(s.target.p_base)

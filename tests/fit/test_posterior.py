@@ -11,10 +11,7 @@ import pytest
 
 import antherjax as aj
 from antherjax.cli import main
-from antherjax.fit.free import FreeMap
-from antherjax.fit.posterior import (
-    DEFAULT_PRIORS, Posterior, Prior, fast_wall_error, parse_priors,
-)
+from antherjax.fit.posterior import Posterior, fast_wall_error
 
 L0 = 2000.0
 NOT_AN_OUTLINE = np.zeros((3, 2))  # would fail validation, so these errors come first
@@ -42,21 +39,6 @@ def test_bad_input_is_one_line_before_any_work(kwargs, match):
     with pytest.raises(aj.ParameterError, match=match) as err:
         aj.sample_posterior(NOT_AN_OUTLINE, L0, **kwargs)
     assert "\n" not in str(err.value)
-
-
-def test_priors_default_and_override():
-    fmap = FreeMap.of(("lambda_plus", "phi", "theta0"))
-    pri = parse_priors(fmap, None)
-    assert pri["phi"] == Prior("log-uniform", 0.5, 50.0)
-    assert pri["theta0"] == Prior("uniform", 2 * math.pi / 3, math.pi)
-    pri = parse_priors(fmap, ["phi=1:50", "lambda_plus=1:1.9,theta0=2.5:3"])
-    assert pri["phi"] == Prior("log-uniform", 1.0, 50.0)
-    assert pri["lambda_plus"] == Prior("log-uniform", 1.0, 1.9)
-    assert pri["theta0"] == Prior("uniform", 2.5, 3.0)
-    assert parse_priors(fmap, {"phi": (2, 8)})["phi"] == Prior("log-uniform", 2.0, 8.0)
-    # Every fittable name has a documented default inside the physical range.
-    for name, (kind, lo, hi) in DEFAULT_PRIORS.items():
-        assert lo < hi and (kind == "uniform" or lo > 0), name
 
 
 def test_cli_bad_input_exits_2_with_one_line(capsys):

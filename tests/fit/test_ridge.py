@@ -13,7 +13,8 @@ import pytest
 import antherjax as aj
 from antherjax.fit.free import NAMES, FreeMap
 from antherjax.fit.likelihood import from_z, to_z
-from antherjax.fit.posterior import laplace_cov, parse_priors, posterior_setup
+from antherjax.fit.posterior import laplace_cov, posterior_setup
+from antherjax.fit.priors import parse_priors
 from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, EDGE_STEP, along_ridge, anchor_step,
                                  log_curvature, make_frame, position, positions, prior_edges,
                                  ridge_anchors, ridge_log_curvature, shear, solver_edges)

@@ -161,7 +161,8 @@ def _print_table(rows, args) -> None:
 def cmd_posterior(args) -> int:
     """`antherjax posterior FILE`: NUTS draws of the free parameters."""
     from ..fit.outline import read_outline
-    from ..fit.posterior import check_counts, parse_priors, sample_posterior
+    from ..fit.posterior import check_counts, sample_posterior
+    from ..fit.priors import parse_priors
     from ..fit.free import FreeMap
 
     # Bad names, priors and counts fail here, before the file is read or anything compiles.

@@ -65,96 +65,15 @@ from .likelihood import (
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
+from .priors import Prior, parse_priors, prior_map
 from .ridge import make_frame, positions, prior_edges, ridge_anchors, solver_edges
 
-#: Default priors, (kind, low, high) in natural units. From the paper's Tables 1 and 2
-#: (data/table1_dimensional.csv, data/table2_dimensionless.csv): λ0⁺ over the Fig. 2 sweep
-#: 0.56–1.9 (rounded out); θ0 over Table 1's stated 2π/3–π; x0 = x0*/L0 is 0.335 (lily) and
-#: 0.316 (Arabidopsis), prior 0.1–0.6; α = k⁻L0²/D, β = k⁺/k⁻ and Φ = αβh/L0 depend on the
-#: extensional stiffnesses the paper leaves unknown, so a decade either side of the values of
-#: Figs 2 and 3 (α 1000; β 0.2, 0.4; Φ 5, 10); λ0⁻ (1 in the paper) like λ0⁺; κ̃0 (0 in the
-#: paper) up to a curvature that curls the wall 1.6 turns.
-DEFAULT_PRIORS = {
-    "lambda_plus": ("log-uniform", 0.5, 2.0),
-    "phi": ("log-uniform", 0.5, 50.0),
-    "beta": ("log-uniform", 0.02, 4.0),
-    "alpha": ("log-uniform", 100.0, 1.0e4),
-    "lambda_minus": ("log-uniform", 0.5, 2.0),
-    "kappa0": ("uniform", -10.0, 10.0),
-    "x0": ("uniform", 0.1, 0.6),
-    "theta0": ("uniform", 2.0 * math.pi / 3.0, math.pi),
-}
 #: Points of the exact (adaptive) wall that fixes σ and checks the fixed-grid one (its chords
 #: are then ~0.003 µm from the curve on a 2 mm wall; the fit's 161 points are ~0.05 µm).
 EXACT_POINTS = 641
 #: Warn when R-hat exceeds this or the bulk ESS falls below `ESS_WARN`.
 RHAT_WARN = 1.05
 ESS_WARN = 100.0
-
-
-# ----------------------------------------------------------------------------- priors
-class Prior(NamedTuple):
-    kind: str  # "log-uniform" or "uniform"
-    low: float
-    high: float
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "low": self.low, "high": self.high}
-
-
-def parse_priors(free: FreeMap, prior) -> dict:
-    """The prior of every free name: the defaults, overridden by `prior` — a dict
-    `{name: (low, high)}` or strings `"name=LO:HI"` (one, comma-separated, or a list).
-    Raises [`antherjax.ParameterError`][] for an unknown or non-free name or a bad range."""
-    items = []
-    if prior is None:
-        prior = {}
-    if isinstance(prior, str):
-        prior = [prior]
-    if isinstance(prior, dict):
-        items = list(prior.items())
-    else:
-        for text in prior:
-            for part in str(text).split(","):
-                part = part.strip()
-                if not part:
-                    continue
-                name, sep, rng = part.partition("=")
-                lo, sep2, hi = rng.partition(":")
-                if not (sep and sep2):
-                    raise ParameterError(f"prior {part!r}: write NAME=LO:HI, e.g. phi=1:50")
-                items.append((name.strip(), (lo, hi)))
-    out = {n: Prior(*DEFAULT_PRIORS[n]) for n in free.names if n in DEFAULT_PRIORS}
-    for name, rng in items:
-        if name not in DEFAULT_PRIORS:
-            raise ParameterError(f"prior for unknown parameter {name!r}: choose from "
-                                 f"{', '.join(DEFAULT_PRIORS)}")
-        if name not in free.names:
-            raise ParameterError(f"prior for {name!r}, which is not free (free: "
-                                 f"{', '.join(free.names)})")
-        try:
-            lo, hi = (float(v) for v in rng)
-        except (TypeError, ValueError):
-            raise ParameterError(f"prior for {name!r} must be two numbers LO:HI, got {rng!r}"
-                                 ) from None
-        kind = DEFAULT_PRIORS[name][0]
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(f"prior for {name!r} needs finite LO < HI, got {lo:g}:{hi:g}")
-        if kind == "log-uniform" and lo <= 0:
-            raise ParameterError(f"prior for {name!r} is log-uniform: LO must be > 0, got {lo:g}")
-        out[name] = Prior(kind, lo, hi)
-    return out
-
-
-def prior_map(free: FreeMap, priors: dict):
-    """(offset, width) per free name: fit coordinate z = offset + width · sigmoid(y)."""
-    off, wid = [], []
-    for name, log in zip(free.names, free.log):
-        pr = priors[name]
-        lo, hi = (math.log(pr.low), math.log(pr.high)) if log else (pr.low, pr.high)
-        off.append(lo)
-        wid.append(hi - lo)
-    return np.array(off), np.array(wid)
 
 
 # ----------------------------------------------------------------------------- the result
