@@ -69,6 +69,13 @@ def test_a_chain_does_not_depend_on_the_chains_beside_it(density):
     # The two chains moved, and not in step.
     assert not np.array_equal(both.positions[0], both.positions[1])
     assert np.ptp(both.positions[0], axis=0).min() > 0
+    # The target acceptance rate reaches the adaptation: at 0.99 smaller steps in each chain
+    # (0.08, 0.20 against 0.37, 0.34 at 0.8 after these 40 warm-up steps) and draws accepted
+    # as asked.
+    careful = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
+                         DRAWS, CHUNK, target_accept=0.99)
+    assert (careful.step_size < both.step_size).all()
+    assert careful.acceptance.mean() > 0.95
 
 
 @pytest.mark.slow

@@ -34,6 +34,8 @@ NOT_AN_OUTLINE = np.zeros((3, 2))  # would fail validation, so these errors come
     (dict(draws=10.5), "draws must be an integer"),
     (dict(noise_um=-1.0), "noise_um"),
     (dict(weights="nope"), "weights"),
+    (dict(target_accept=1.0), "target_accept must be a rate"),
+    (dict(target_accept=0.3), "target_accept must be a rate"),
 ])
 def test_bad_input_is_one_line_before_any_work(kwargs, match):
     with pytest.raises(aj.ParameterError, match=match) as err:
@@ -51,6 +53,9 @@ def test_cli_bad_input_exits_2_with_one_line(capsys):
     code = main(["posterior", "missing.csv", "--L0", "2000", "--free", "lambda_plus,L1"])
     _, err = capsys.readouterr()
     assert code == 2 and "cannot fit 'L1'" in err
+    code = main(["posterior", "missing.csv", "--L0", "2000", "--target-accept", "1.5"])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "target_accept must be a rate" in err
 
 
 def test_corner_plot_writes_a_png(tmp_path):

@@ -338,9 +338,14 @@ def build_parser() -> argparse.ArgumentParser:
                       help="parameters to sample, comma-separated (default lambda_plus,phi)")
     p_po.add_argument("--draws", type=int, default=1000, help="kept draws per chain (Ctrl-C stops the chains and summarises the draws "
                       "they finished, in chunks of 250)")
-    p_po.add_argument("--chains", type=int, default=2, help="chains (run together, vmapped)")
+    p_po.add_argument("--chains", type=int, default=2,
+                      help="chains (one thread each, as many at once as there are cores)")
     p_po.add_argument("--warmup", type=int, default=300,
                       help="window-adaptation steps per chain (step size, dense mass matrix)")
+    p_po.add_argument("--target-accept", type=float, default=0.8, metavar="RATE",
+                      help="mean acceptance rate the adaptation tunes the step size to, in "
+                           "[0.5, 1) (default 0.8; 0.9 takes smaller steps: fewer divergent "
+                           "transitions, up to 2.6x slower on the demo walls)")
     p_po.add_argument("--seed", type=int, default=0, help="random seed (JAX PRNG)")
     p_po.add_argument("--prior", action="append", default=None, metavar="NAME=LO:HI",
                       help="prior range of a free parameter in its own units, e.g. phi=1:50 "

@@ -161,7 +161,7 @@ def _print_table(rows, args) -> None:
 def cmd_posterior(args) -> int:
     """`antherjax posterior FILE`: NUTS draws of the free parameters."""
     from ..fit.outline import read_outline
-    from ..fit.posterior import check_counts, sample_posterior
+    from ..fit.posterior import check_counts, check_target_accept, sample_posterior
     from ..fit.priors import parse_priors
     from ..fit.free import FreeMap
 
@@ -169,6 +169,7 @@ def cmd_posterior(args) -> int:
     fmap = FreeMap.of(args.free)
     parse_priors(fmap, args.prior or [])
     check_counts(args.draws, args.chains, args.warmup, 16, 40)
+    check_target_accept(args.target_accept)
     outline = read_outline(args.file, pixel_size_um=args.pixel_size)
     params = params_from(args)
     print(f"antherjax: point fit, then {args.chains} x {args.draws} NUTS draws "
@@ -180,7 +181,8 @@ def cmd_posterior(args) -> int:
         post = sample_posterior(
             outline, args.L0, params, free=fmap.names, draws=args.draws, chains=args.chains,
             seed=args.seed, warmup=args.warmup, prior=args.prior or None,
-            mirror=args.mirror == "yes", progress=not args.json)
+            mirror=args.mirror == "yes", progress=not args.json,
+            target_accept=args.target_accept)
     if args.plot:
         import matplotlib
 

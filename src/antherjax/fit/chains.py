@@ -85,10 +85,11 @@ def schedule(n_warmup: int) -> tuple[np.ndarray, int]:
     return rows, int(slow[0]) if slow.size else n_warmup
 
 
-@program("posterior-warm-up", static_argnums=(4, 5, 6))
-def warm_up(key, position, target, frame, free, spec, n_warmup):
+@program("posterior-warm-up", static_argnums=(4, 5, 6, 7))
+def warm_up(key, position, target, frame, free, spec, n_warmup, target_accept=0.8):
     """Window adaptation of one chain from `position` (η): its last state, step size and
-    inverse mass matrix (dense, started at the identity: the Laplace metric).
+    inverse mass matrix (dense, started at the identity: the Laplace metric). The step size
+    is tuned to a mean acceptance of `target_accept` (dual averaging, as Stan's adapt_delta).
 
     Stan's schedule in two runs of BlackJAX's `staged_adaptation`: its first window (step
     size only, the Laplace metric) with trees capped at `WARMUP_MAX_DOUBLINGS`, then the slow
@@ -103,6 +104,7 @@ def warm_up(key, position, target, frame, free, spec, n_warmup):
         adapt = blackjax.staged_adaptation(
             blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
             initial_step_size=step, schedule_fn=lambda n: jax.numpy.asarray(rows_here),
+            target_acceptance_rate=target_accept,
             adaptation_info_fn=lambda state, info, adaptation_state: None, **extra)
         return adapt.run(k, start, num_steps=len(rows_here))[0]
 
@@ -150,13 +152,14 @@ POLL_S = 0.2
 
 
 def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup: int,
-               draws: int, chunk: int, bar=None) -> ChainDraws:
+               draws: int, chunk: int, bar=None, target_accept: float = 0.8) -> ChainDraws:
     """Warm-up and draws of every chain, each in its own thread (at most one per core).
 
     **Arguments:** `warm_keys` (chains, 2) and `chunk_keys` (chunks, chains, 2): PRNG keys;
     `starts` (chains, d): starting η; `target`, `frame`, `free`, `spec`: the whitened log
     density ([`antherjax.fit.chains.whitened`][]); `warmup`, `draws`: steps per chain;
-    `chunk`: draws per compiled call; `bar`: a tqdm bar updated by `chunk` draws, or None.
+    `chunk`: draws per compiled call; `bar`: a tqdm bar updated by `chunk` draws, or None;
+    `target_accept`: the adaptation's target acceptance rate.
 
     **Returns:** a [`antherjax.fit.chains.ChainDraws`][] of the first `draws` draws.
 
@@ -182,7 +185,7 @@ def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup:
             if stop.is_set():  # stopped before this chain began (workers < chains, Ctrl-C)
                 return
             state, eps[i], imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec,
-                                         warmup)
+                                         warmup, float(target_accept))
             for keys in chunk_keys:
                 if stop.is_set():
                     return

@@ -94,7 +94,8 @@ class Posterior(eqx.Module):
     diverged; `plot()` marks those draws, which shows where the sampler struggled), and
     `opened` (bool array (chains, draws), case II only: the wall at that draw is case III's
     free arc, because case II's contact force would be negative there — the posterior runs
-    across the opening; JSON `opened`, the number of such draws).
+    across the opening; JSON `opened`, the number of such draws), and `target_accept` (the
+    adaptation's target acceptance rate).
     """
 
     names: tuple
@@ -120,6 +121,7 @@ class Posterior(eqx.Module):
     interrupted: bool = False
     divergent: np.ndarray | None = None
     opened: np.ndarray | None = None
+    target_accept: float = 0.8
 
     def to_dict(self) -> dict:
         return {
@@ -144,6 +146,7 @@ class Posterior(eqx.Module):
             "warnings": list(self.warnings),
             "interrupted": self.interrupted,
             "opened": None if self.opened is None else int(np.sum(self.opened)),
+            "target_accept": self.target_accept,
         }
 
     def plot(self, path: str | None = None, *, fig=None):
@@ -198,6 +201,11 @@ def check_counts(draws, chains, warmup, n_steps, check):
                            ("n_steps", n_steps, 4), ("check", check, 0)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
             raise ParameterError(f"{name} must be an integer >= {least}, got {v!r}")
+
+
+def check_target_accept(rate):
+    if isinstance(rate, bool) or not (isinstance(rate, (int, float)) and 0.5 <= rate < 1.0):
+        raise ParameterError(f"target_accept must be a rate in [0.5, 1), got {rate!r}")
 
 
 def fit_anchor(res, case: int):
@@ -347,6 +355,7 @@ def sample_posterior(
     chunk: int = 250,
     progress: bool = False,
     fit=None,
+    target_accept: float = 0.8,
 ) -> Posterior:
     r"""Posterior of the free parameters of one outline by NUTS (BlackJAX), from its point fit.
 
@@ -366,6 +375,9 @@ def sample_posterior(
       likelihood is re-evaluated (`model_error`; 0 also skips the solver-edge check);
       `chunk`: draws per compiled call (a progress bar on stderr between chunks when
       `progress`).
+    - `target_accept`: the mean acceptance rate the adaptation tunes the step size to (as
+      Stan's adapt_delta): 0.9 takes smaller steps, and had no divergent transitions on the
+      curled and open demo walls where 0.8 had up to 91 (up to 2.6× slower; docs/fitting.md).
 
     **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100, a
     posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
@@ -387,6 +399,7 @@ def sample_posterior(
     check_counts(draws, chains, warmup, n_steps, check)
     if not (isinstance(chunk, int) and chunk >= 1):
         raise ParameterError(f"chunk must be a positive integer, got {chunk!r}")
+    check_target_accept(target_accept)
     if weights not in ("uniform", "arclength"):
         raise ParameterError(f"weights must be 'uniform' or 'arclength', got {weights!r}")
     if noise_um is not None and not (isinstance(noise_um, (int, float)) and
@@ -440,7 +453,7 @@ def sample_posterior(
     try:
         got = run_chains(np.asarray(jax.random.split(k_warm, chains)), chunk_keys,
                          jnp.asarray(etas), target, frame, fmap, fast, int(warmup), int(draws),
-                         int(chunk), bar)
+                         int(chunk), bar, target_accept=float(target_accept))
     finally:
         if bar is not None:
             bar.close()
@@ -485,7 +498,8 @@ def sample_posterior(
         notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
                      "follow parts of the posterior (near a prior or admissibility bound, or a "
                      "kink; Posterior.divergent and the corner plot show where); "
-                     "treat the tails with care or raise warmup")
+                     f"treat the tails with care, or raise target_accept (now "
+                     f"{float(target_accept):g}; 0.9 takes smaller steps)")
     for nm in fmap.names:
         s, pr = summary[nm], priors[nm]
         if s["rhat"] > RHAT_WARN:
@@ -528,6 +542,7 @@ def sample_posterior(
         leapfrog_per_draw=float(steps.mean()), acceptance=float(acc.mean()),
         model_error=model_error, warnings=tuple(notes), fit=fit, interrupted=interrupted,
         divergent=np.asarray(div, dtype=bool), opened=opened,
+        target_accept=float(target_accept),
     )
 
 
