@@ -206,8 +206,9 @@ def cmd_posterior(args) -> int:
         for i, a in enumerate(post.names):
             for j in range(i + 1, len(post.names)):
                 print(f"correlation   {a}, {post.names[j]}: {post.correlation[i, j]:+.3f}")
-        print(f"draws         {post.chains} x {post.draws} (warm-up {post.warmup}), "
-              f"{post.divergences} divergences, {post.time_s:.1f} s")
+        print(f"draws         {post.chains} x {post.draws} (warm-up {post.warmup}, target "
+              f"acceptance {post.target_accept:g}), {post.divergences} divergences, "
+              f"{post.time_s:.1f} s")
         for note in post.warnings:
             print(f"warning: {note}")
         if args.plot:
