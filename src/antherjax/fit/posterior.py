@@ -7,7 +7,9 @@ alike by default (`weights="uniform"`, as the point fit's default: the tracing n
 independent per point; a likelihood with arc-length weights would make the posterior too
 narrow where the clicks are uneven — a weighted point fit corrects its estimator with a
 sandwich covariance, a posterior cannot). Walls where the forced case has no admissible equilibrium (F < 0,
-s_c ∉ (0, 1], the wall crossing the symmetry line, …) have zero likelihood. The wall is the
+s_c ∉ (0, 1], the wall crossing the symmetry line, …) have zero likelihood, except that case
+II opens to case III's free arc where its contact force would be negative (the two meet at
+F = 0; `Posterior.opened`). The wall is the
 fixed-grid one of [`antherjax.fit.likelihood`][] (RK4, Newton from the first-order guess
 about the nearest of exact equilibria along the λ0⁺–Φ ridge, [`antherjax.fit.ridge`][];
 implicit gradients); the exact adaptive likelihood is re-evaluated at `check` draws and the
@@ -21,7 +23,7 @@ by a factor ≈ 1 + 1/(2n) — far less than the ridge changes them — while it
 dimension to every chain and make the comparison with the point fit's error bars (which use
 the same σ) less direct. `noise_um` overrides it (e.g. a tracing noise measured elsewhere).
 
-**Priors** (`DEFAULT_PRIORS`): log-uniform on a
+**Priors** (`DEFAULT_PRIORS`, [`antherjax.fit.priors`][]): log-uniform on a
 physical interval for the positive groups (α, β, Φ, λ0⁻, λ0⁺), uniform for κ̃0, x0, θ0; flat
 for the placement. Each is sampled on an unconstrained scale (the logit of its position in the
 interval, with the Jacobian), so NUTS never meets the interval's walls.

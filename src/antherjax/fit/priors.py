@@ -32,6 +32,7 @@ DEFAULT_PRIORS = {
     "theta0": ("uniform", 2.0 * math.pi / 3.0, math.pi),
 }
 
+
 class Prior(NamedTuple):
     kind: str  # "log-uniform" or "uniform"
     low: float
