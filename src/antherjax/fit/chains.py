@@ -85,8 +85,13 @@ def schedule(n_warmup: int) -> tuple[np.ndarray, int]:
     return rows, int(slow[0]) if slow.size else n_warmup
 
 
+#: The mean acceptance rate the window adaptation tunes the step size to, unless asked
+#: otherwise (BlackJAX's and Stan's default; docs/fitting.md, "Target acceptance rate").
+TARGET_ACCEPT = 0.8
+
+
 @program("posterior-warm-up", static_argnums=(4, 5, 6, 7))
-def warm_up(key, position, target, frame, free, spec, n_warmup, target_accept=0.8):
+def warm_up(key, position, target, frame, free, spec, n_warmup, target_accept=TARGET_ACCEPT):
     """Window adaptation of one chain from `position` (η): its last state, step size and
     inverse mass matrix (dense, started at the identity: the Laplace metric). The step size
     is tuned to a mean acceptance of `target_accept` (dual averaging, as Stan's adapt_delta).
@@ -152,7 +157,8 @@ POLL_S = 0.2
 
 
 def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup: int,
-               draws: int, chunk: int, bar=None, target_accept: float = 0.8) -> ChainDraws:
+               draws: int, chunk: int, bar=None, target_accept: float = TARGET_ACCEPT
+               ) -> ChainDraws:
     """Warm-up and draws of every chain, each in its own thread (at most one per core).
 
     **Arguments:** `warm_keys` (chains, 2) and `chunk_keys` (chunks, chains, 2): PRNG keys;

@@ -248,11 +248,13 @@ def arc_curve(x0, y0, theta0, lam, dtheta, length, k):
 
 
 class WallOut(NamedTuple):
-    """A fixed-grid wall: its curve, the equilibrium's unknowns, and whether it is valid."""
+    """A fixed-grid wall: its curve, the equilibrium's unknowns, whether it is valid, and
+    whether it is case II opened to the free arc (`FastWall.opens`)."""
 
     curve: Curve
     u: jax.Array  # (m0, F[, s_c]); zeros in case III
     ok: jax.Array  # converged, finite and admissible
+    opened: jax.Array
 
 
 def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
@@ -261,7 +263,7 @@ def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
     lam_f, dth_f = rod.free_state(p, spec.formulation)
     if case == 3:
         curve, ok = open_arc(p, spec)
-        return WallOut(curve, jnp.zeros(3), ok)
+        return WallOut(curve, jnp.zeros(3), ok, jnp.zeros((), bool))
     guess = u_anchor + sens @ (jax.lax.stop_gradient(p) - p_anchor)
     static = (case, spec.formulation, spec.n_steps, spec.numerics)
     u, path, delta = newton_root(static, guess, p)
@@ -283,12 +285,13 @@ def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
     bad = shooting.inadmissibility(case, u[1], contact_s, tip, min_x)
     converged = delta < spec.numerics.newton_tol
     ok = converged & (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+    opened = jnp.zeros((), bool)
     if case == 2 and spec.opens:
         arc, arc_ok = open_arc(p, spec)
         opened = converged & (u[1] < 0.0) & arc_ok
         curve = jax.tree_util.tree_map(lambda a, b: jnp.where(opened, b, a), curve, arc)
         ok = ok | opened
-    return WallOut(curve, u, ok)
+    return WallOut(curve, u, ok, opened)
 
 
 def open_arc(p, spec):
@@ -447,8 +450,7 @@ def opened_batch(zs, target, free, spec):
 
     def one(z):
         p, _, _ = free.unpack(z, target.p_base)
-        w = fast_wall(p, *nearest_anchor(target.anchor, p), spec)
-        return w.ok & (w.u[1] < 0.0)
+        return fast_wall(p, *nearest_anchor(target.anchor, p), spec).opened
 
     return jax.vmap(one)(zs)
 

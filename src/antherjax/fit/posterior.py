@@ -57,7 +57,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..model.constants import CASE_CODES
 from ..model.params import AntherParams
 from ..solvers.numerics import DEFAULT
-from .chains import import_blackjax, run_chains
+from .chains import TARGET_ACCEPT, import_blackjax, run_chains
 from .curve import WallSpec, sensitivity
 from .diagnostics import DOWN_WEIGHTED
 from .free import FreeMap
@@ -123,7 +123,7 @@ class Posterior(eqx.Module):
     interrupted: bool = False
     divergent: np.ndarray | None = None
     opened: np.ndarray | None = None
-    target_accept: float = 0.8
+    target_accept: float = TARGET_ACCEPT
 
     def to_dict(self) -> dict:
         return {
@@ -357,7 +357,7 @@ def sample_posterior(
     chunk: int = 250,
     progress: bool = False,
     fit=None,
-    target_accept: float = 0.8,
+    target_accept: float = TARGET_ACCEPT,
 ) -> Posterior:
     r"""Posterior of the free parameters of one outline by NUTS (BlackJAX), from its point fit.
 
@@ -455,7 +455,7 @@ def sample_posterior(
     try:
         got = run_chains(np.asarray(jax.random.split(k_warm, chains)), chunk_keys,
                          jnp.asarray(etas), target, frame, fmap, fast, int(warmup), int(draws),
-                         int(chunk), bar, target_accept=float(target_accept))
+                         int(chunk), bar, target_accept=target_accept)
     finally:
         if bar is not None:
             bar.close()
