@@ -13,7 +13,7 @@ For each outline (default: the demo walls of data/demo), in one process:
   reported beside the public call's).
 
 Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
-       [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2]
+       [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2] [--target-accept 0.8]
 """
 
 import argparse
@@ -44,6 +44,9 @@ def main():
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--chains", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--target-accept", type=float, default=0.8,
+                    help="the adaptation's target acceptance rate (sample_posterior's "
+                         "target_accept)")
     ap.add_argument("--seeds", default="",
                     help="further seeds (comma-separated): one warm call each, its ratio and "
                          "the chains' adapted step sizes")
@@ -60,7 +63,8 @@ def main():
             warnings.simplefilter("ignore")
             post, post_first, post_warm = best_of(
                 lambda: aj.sample_posterior(out, args.L0, params, free=free, draws=args.draws,
-                                            chains=args.chains, seed=0), args.repeats)
+                                            chains=args.chains, seed=0,
+                                            target_accept=args.target_accept), args.repeats)
         print(f"{name}: case {post.case}; point fit first {fit_first:.1f} s, warm "
               f"{fit_warm:.2f} s; posterior {args.chains} x {args.draws} first "
               f"{post_first:.1f} s, warm {post_warm:.2f} s; ratio {post_warm / fit_warm:.1f}x")
@@ -90,7 +94,8 @@ def main():
                 warnings.simplefilter("ignore")
                 t0 = time.perf_counter()
                 p = aj.sample_posterior(out, args.L0, params, free=free, draws=args.draws,
-                                        chains=args.chains, seed=seed)
+                                        chains=args.chains, seed=seed,
+                                        target_accept=args.target_accept)
                 dt = time.perf_counter() - t0
             print(f"  seed {seed}: warm {dt:.2f} s, ratio {dt / fit_warm:.1f}x, step sizes "
                   f"{', '.join(f'{e:.2f}' for e in p.step_size)}, leapfrog/draw "

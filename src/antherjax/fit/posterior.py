@@ -379,7 +379,8 @@ def sample_posterior(
       `progress`).
     - `target_accept`: the mean acceptance rate the adaptation tunes the step size to (as
       Stan's adapt_delta): 0.9 takes smaller steps, and had no divergent transitions on the
-      curled and open demo walls where 0.8 had up to 91 (up to 2.6× slower; docs/fitting.md).
+      closed, curled and open demo walls where 0.8 had up to 91 (up to 4.4× slower;
+      docs/fitting.md).
 
     **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100, a
     posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
