@@ -13,7 +13,7 @@ For each outline (default: the demo walls of data/demo), in one process:
   reported beside the public call's).
 
 Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
-       [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2] [--target-accept 0.8]
+       [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2] [--target-accept 0.9]
 """
 
 import argparse
@@ -44,7 +44,7 @@ def main():
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--chains", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--target-accept", type=float, default=0.8,
+    ap.add_argument("--target-accept", type=float, default=0.9,
                     help="the adaptation's target acceptance rate (sample_posterior's "
                          "target_accept)")
     ap.add_argument("--seeds", default="",

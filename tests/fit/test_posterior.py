@@ -2,6 +2,7 @@
 matches the adaptive one; on a synthetic wall NUTS recovers the truth, mixes (R-hat) and honours
 a prior override; the corner plot and the CLI work."""
 
+import inspect
 import json
 import math
 import warnings
@@ -41,6 +42,16 @@ def test_bad_input_is_one_line_before_any_work(kwargs, match):
     with pytest.raises(aj.ParameterError, match=match) as err:
         aj.sample_posterior(NOT_AN_OUTLINE, L0, **kwargs)
     assert "\n" not in str(err.value)
+
+
+def test_the_cli_and_the_library_share_the_default_target_acceptance():
+    # the CLI does not import the sampler to build its parser, so the default is written twice
+    from antherjax.cli import build_parser
+    from antherjax.fit.chains import TARGET_ACCEPT
+
+    args = build_parser().parse_args(["posterior", "wall.csv", "--L0", "2000"])
+    assert args.target_accept == TARGET_ACCEPT
+    assert inspect.signature(aj.sample_posterior).parameters["target_accept"].default == TARGET_ACCEPT
 
 
 def test_cli_bad_input_exits_2_with_one_line(capsys):

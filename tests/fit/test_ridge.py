@@ -16,8 +16,10 @@ from antherjax.fit.likelihood import from_z, to_z
 from antherjax.fit.posterior import laplace_cov, posterior_setup
 from antherjax.fit.priors import parse_priors
 from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, EDGE_STEP, along_ridge, anchor_step,
-                                 log_curvature, make_frame, position, positions, prior_edges,
-                                 ridge_anchors, ridge_log_curvature, shear, solver_edges)
+                                 SLIDE_MAX_RADIUS, log_curvature, make_frame, outline_pivot,
+                                 position, positions, prior_edges, ridge_anchors,
+                                 ridge_log_curvature, shear, slide, solver_edges)
+from antherjax.fit.geometry import rotate
 
 L0 = 2000.0
 FREE = FreeMap.of(("lambda_plus", "phi"))
@@ -54,7 +56,10 @@ def test_the_shear_is_a_bijection_with_unit_jacobian(setup):
         np.testing.assert_allclose(shear(phi, frame, s.target, FREE, inverse=True), th,
                                    rtol=0, atol=1e-12)
         assert np.linalg.det(np.asarray(jax.jacfwd(fwd)(th))) == pytest.approx(1.0, abs=1e-12)
-        np.testing.assert_array_equal(np.asarray(phi)[[0, 2, 3, 4]], np.asarray(th)[[0, 2, 3, 4]])
+        # the placement is not sheared (only slid, below); λ0⁺'s entry is the rotated a
+        np.testing.assert_array_equal(np.asarray(phi)[2:], np.asarray(th)[2:])
+        side = float(frame.side)
+        assert float(phi[0]) == pytest.approx(float(th[0] - side * th[1]) / np.sqrt(2), abs=1e-14)
 
 
 def test_the_ridge_is_a_straight_line(setup):
@@ -71,6 +76,62 @@ def test_the_ridge_is_a_straight_line(setup):
         assert abs(phi[0] - phi0[0]) > 0.1
 
 
+def ridge_theta(s, frame, lam):
+    """θ₀ with λ0⁺ = `lam` and Φ on the ridge m = m₀ there (host; Φ may leave its prior)."""
+    p = np.asarray(FREE.set(np.asarray(s.target.p_base), np.asarray(
+        to_z(jnp.asarray(s.theta0), s.target, FREE.size))))
+    z = np.array(to_z(jnp.asarray(s.theta0), s.target, FREE.size))
+    z[0] = np.log(lam)
+    z[1] = float(frame.m0) + np.log1p(p[NAMES.index("beta")]) - np.log(
+        float(frame.side) * (lam - p[NAMES.index("lambda_minus")]))
+    return from_z(z, np.asarray(s.target.offset), np.asarray(s.target.width), FREE.size), p
+
+
+def test_the_ridge_is_straight_to_both_of_its_ends(setup):
+    # from where the ridge reaches Φ's upper bound to λ0⁺'s upper bound, the chains' Φ
+    # coordinate stays 0 and their λ0⁺ coordinate a runs monotonically, to large |a| at
+    # both ends (the logits' tails), with no clip: the shear has bounded slope there
+    s, _, frame = setup
+    assert float(frame.side) == 1.0
+    _, p = ridge_theta(s, frame, 1.5)
+    lam_star = p[NAMES.index("lambda_minus")] + np.exp(float(frame.m0)) * (
+        1 + p[NAMES.index("beta")]) / np.exp(float(s.target.offset[1] + s.target.width[1]))
+    lam_hi = np.exp(float(s.target.offset[0] + s.target.width[0]))
+    lams = np.concatenate([lam_star + np.array([1e-9, 1e-6, 1e-3]), [1.2, 1.5, 1.8],
+                           lam_hi - np.array([1e-3, 1e-6, 1e-9])])
+    a = []
+    for lam in lams:
+        th, _ = ridge_theta(s, frame, lam)
+        phi = np.asarray(shear(jnp.asarray(th), frame, s.target, FREE))
+        assert phi[1] == pytest.approx(0.0, abs=1e-8), lam
+        a.append(phi[0])
+        np.testing.assert_allclose(shear(jnp.asarray(phi), frame, s.target, FREE, inverse=True),
+                                   th, rtol=1e-10, atol=1e-10)
+    assert np.all(np.diff(a) > 0)
+    assert a[0] < -10 and a[-1] > 10
+
+
+def test_the_positions_derivative_matches_finite_differences(setup):
+    # G's derivative is the implicit one (bisection and Newton held fixed); checked where the
+    # ridge is solved and where it is continued along its tangent (|a| past RIDGE_W's reach)
+    s, _, frame = setup
+    fn = lambda e: position(e, frame, s.target, FREE)  # noqa: E731
+    a_of = lambda e: float(shear(fn(jnp.asarray(e)), frame, s.target, FREE)[0])  # noqa: E731
+    etas = [np.zeros(5), np.random.default_rng(4).normal(size=5)]
+    for target_a in (-60.0, 60.0):  # an η whose a is far out on either side
+        e = np.zeros(5)
+        e[0] = (target_a - float(frame.phi0[0])) / float(frame.chol[0, 0])
+        etas.append(e)
+    assert a_of(etas[2]) < -40 and a_of(etas[3]) > 40
+    h = 1e-6
+    for e in etas:
+        jac = np.asarray(jax.jacfwd(fn)(jnp.asarray(e)))
+        fd = np.stack([(np.asarray(fn(jnp.asarray(e + h * u))) - np.asarray(fn(jnp.asarray(e - h * u))))
+                       / (2 * h) for u in np.eye(5)], axis=1)
+        assert np.all(np.isfinite(jac))
+        np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6 * np.abs(jac).max())
+
+
 def test_the_frame_whitens_the_laplace_covariance(setup):
     # θ = S⁻¹(φ₀ + Lη): at η = 0 the point fit; to first order, η's covariance is the identity
     s, cov, frame = setup
@@ -82,6 +143,51 @@ def test_the_frame_whitens_the_laplace_covariance(setup):
     np.testing.assert_allclose(positions(jnp.asarray(etas), frame, s.target, FREE),
                                [position(jnp.asarray(e), frame, s.target, FREE) for e in etas],
                                rtol=0, atol=1e-14)
+
+
+def circle_target(s, arc, radius, centre, r0, t0):
+    """`s.target` with its points on an arc of the circle (centre, radius) in the model frame,
+    given in the data frame of the placement (r0, t0); and θ with that placement."""
+    ang = np.linspace(0.0, arc, 30)
+    q = np.asarray(centre) + radius * np.column_stack([np.cos(ang), np.sin(ang)])
+    x = np.asarray(rotate(q - np.asarray(t0), -r0))
+    data = s.target.data._replace(points=jnp.asarray(x), weights=jnp.ones(len(x)))
+    theta = np.array(s.theta0, dtype=float)
+    theta[FREE.size:] = [r0, *t0]
+    return s.target._replace(data=data), theta
+
+
+def test_the_slide_pivots_on_the_outlines_centre_of_curvature(setup):
+    s, _, _ = setup
+    centre, t0, r0 = np.array([-0.1, 0.34]), np.array([0.4, 0.4]), 0.3
+    target, theta = circle_target(s, 1.2, 0.5, centre, r0, t0)
+    pivot = outline_pivot(theta, target, FREE.size)
+    np.testing.assert_allclose(pivot, [r0, *(t0 - centre)], rtol=0, atol=1e-12)
+    # sliding the outline along its circle (a rotation about the centre) leaves the chains'
+    # translation where it was: only their rotation moves
+    for dr in (-0.2, 0.05, 0.3):
+        th = theta.copy()
+        th[FREE.size] = r0 + dr
+        th[FREE.size + 1:] = centre + np.asarray(rotate(t0 - centre, dr))
+        phi = np.asarray(slide(jnp.asarray(th), jnp.asarray(pivot), FREE.size))
+        np.testing.assert_allclose(phi[FREE.size + 1:], t0, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(phi[:FREE.size + 1], th[:FREE.size + 1])
+    # a nearly straight outline (radius above SLIDE_MAX_RADIUS) is not slid
+    target, theta = circle_target(s, 0.05, 2 * SLIDE_MAX_RADIUS, centre, r0, t0)
+    np.testing.assert_array_equal(outline_pivot(theta, target, FREE.size)[1:], [0.0, 0.0])
+
+
+def test_the_slide_is_a_bijection_with_unit_jacobian(setup):
+    s, _, frame = setup
+    assert np.linalg.norm(np.asarray(frame.pivot)[1:]) > 0  # the fixture's outline is slid
+    fwd = lambda th: slide(th, frame.pivot, FREE.size)  # noqa: E731
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        th = jnp.asarray(s.theta0 + rng.normal(size=s.theta0.shape) * [1.0, 1.0, 0.3, 0.05, 0.05])
+        phi = fwd(th)
+        np.testing.assert_allclose(slide(phi, frame.pivot, FREE.size, inverse=True), th,
+                                   rtol=0, atol=1e-14)
+        assert np.linalg.det(np.asarray(jax.jacfwd(fwd)(th))) == pytest.approx(1.0, abs=1e-12)
 
 
 def test_no_shear_unless_lambda_plus_and_phi_are_free(setup):

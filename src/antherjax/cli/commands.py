@@ -342,10 +342,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="chains (one thread each, as many at once as there are cores)")
     p_po.add_argument("--warmup", type=int, default=300,
                       help="window-adaptation steps per chain (step size, dense mass matrix)")
-    p_po.add_argument("--target-accept", type=float, default=0.8, metavar="RATE",
+    p_po.add_argument("--target-accept", type=float, default=0.9, metavar="RATE",
                       help="mean acceptance rate the adaptation tunes the step size to, in "
-                           "[0.5, 1) (default 0.8; 0.9 takes smaller steps: fewer divergent "
-                           "transitions, up to 4.4x slower on the demo walls)")
+                           "[0.5, 1) (default 0.9; higher takes smaller steps: fewer "
+                           "divergent transitions, more time; 0.8 had divergences on three "
+                           "of the four demo walls)")
     p_po.add_argument("--seed", type=int, default=0, help="random seed (JAX PRNG)")
     p_po.add_argument("--prior", action="append", default=None, metavar="NAME=LO:HI",
                       help="prior range of a free parameter in its own units, e.g. phi=1:50 "

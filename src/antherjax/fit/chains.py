@@ -61,8 +61,9 @@ def import_blackjax():
 
 def whitened(target, free, spec, frame):
     r"""The log density in whitened coordinates η: θ = S⁻¹(φ₀ + Lη) (`frame`, a
-    [`Frame`][antherjax.fit.ridge.Frame]: S the shear that straightens the λ0⁺–Φ ridge, unit
-    Jacobian; L the Cholesky factor of the Laplace covariance; the Jacobian is constant).
+    [`Frame`][antherjax.fit.ridge.Frame]: S the rotation and shear that straighten the λ0⁺–Φ
+    ridge and the slide of the placement, unit Jacobian; L the Cholesky factor of the Laplace
+    covariance; the Jacobian is constant).
 
     Why: the posterior's standard deviations span four orders of magnitude (1e-4 in the
     placement, 1 along the λ0⁺–Φ ridge, in the sampler's coordinates), and BlackJAX's window
@@ -86,8 +87,9 @@ def schedule(n_warmup: int) -> tuple[np.ndarray, int]:
 
 
 #: The mean acceptance rate the window adaptation tunes the step size to, unless asked
-#: otherwise (BlackJAX's and Stan's default; docs/fitting.md, "Target acceptance rate").
-TARGET_ACCEPT = 0.8
+#: otherwise: 0.9, not BlackJAX's and Stan's 0.8, at which the chains had divergent
+#: transitions on three of the four demo walls (docs/fitting.md, "Target acceptance rate").
+TARGET_ACCEPT = 0.9
 
 
 @program("posterior-warm-up", static_argnums=(4, 5, 6, 7))

@@ -34,9 +34,11 @@ without a model DSL. Each chain runs in its own thread, so chains use separate c
 waits for another's trajectories ([`antherjax.fit.chains`][]). Window adaptation (step size
 and a dense mass matrix; the first window's NUTS trees capped at 63 leapfrog steps) starts
 from the Laplace approximation at the point fit, in coordinates where the λ0⁺–Φ ridge is a
-straight line (a unit-Jacobian shear, [`antherjax.fit.ridge`][]: a constant metric cannot
-follow a curved ridge) and that covariance is the identity; the chains start at the point fit
-jittered by that covariance (so R-hat means something). Diagnostics:
+straight line to both of its ends (a rotation and a shear, unit Jacobian,
+[`antherjax.fit.ridge`][]: a constant metric cannot follow a curved ridge), the placement is
+slid along the outline's arc, and that covariance is the identity; the step size is tuned to
+a mean acceptance of 0.9 (`TARGET_ACCEPT`). The chains start at the point fit jittered by
+that covariance (so R-hat means something). Diagnostics:
 `blackjax.diagnostics` split R-hat and ESS; divergences are counted and warned about.
 """
 
@@ -378,9 +380,9 @@ def sample_posterior(
       `chunk`: draws per compiled call (a progress bar on stderr between chunks when
       `progress`).
     - `target_accept`: the mean acceptance rate the adaptation tunes the step size to (as
-      Stan's adapt_delta): 0.9 takes smaller steps, and had no divergent transitions on the
-      closed, curled and open demo walls where 0.8 had up to 91 (up to 4.4× slower;
-      docs/fitting.md).
+      Stan's adapt_delta; default 0.9, not Stan's 0.8): higher takes smaller steps, fewer
+      divergent transitions and more time. At 0.9 the closed, curled and open demo walls
+      have none; at 0.8 they had up to 223 (docs/fitting.md).
 
     **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100, a
     posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
@@ -502,7 +504,7 @@ def sample_posterior(
                      "follow parts of the posterior (near a prior or admissibility bound, or a "
                      "kink; Posterior.divergent and the corner plot show where); "
                      f"treat the tails with care, or raise target_accept (now "
-                     f"{float(target_accept):g}; 0.9 takes smaller steps)")
+                     f"{float(target_accept):g}; closer to 1 takes smaller steps)")
     for nm in fmap.names:
         s, pr = summary[nm], priors[nm]
         if s["rhat"] > RHAT_WARN:

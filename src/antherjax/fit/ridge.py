@@ -12,21 +12,35 @@ ranges over 0.2–0.5; measured on their posterior draws). In the sampler's logi
 a curved ridge: the adapted step size is set by its narrow width where it bends, and NUTS
 needs 30–330 leapfrog steps a draw to travel its length.
 
-So the chains run in φ = S(θ), a shear of the Φ coordinate alone,
+So the chains run in φ = S(θ): in the (λ0⁺, Φ) plane of θ a rotation by 45°,
+a = (θ_λ − sθ_Φ)/√2 and b = (θ_λ + sθ_Φ)/√2 (s = sign(λ0⁺ − λ0⁻) at the point fit), then a
+shear,
 
-$$\varphi_\Phi = \theta_\Phi - g(\theta_{\setminus\Phi}),$$
+$$\varphi_\lambda = a,\qquad \varphi_\Phi = b - G(a),$$
 
-where g is θ_Φ on the ridge through the point fit (m = m₀) at the other coordinates; every
-other entry is unchanged. A shear has unit Jacobian whatever g is, so the posterior density
-is the same function, with no Jacobian term: only the geometry the sampler meets changes,
-and the ridge becomes the straight line φ_Φ ≈ 0. Then φ = φ₀ + Lη, L the Cholesky factor of
-the point fit's Laplace covariance carried to φ (JΣJᵀ, J = ∂S/∂θ at θ₀): the chains' η is
-O(1) in every direction (see [`antherjax.fit.chains.whitened`][]).
+where G(a) is b on the ridge through the point fit (m = m₀) at a and at θ's other coordinates
+([`ridge_b`][antherjax.fit.ridge.ridge_b]); every other entry is unchanged. Both steps have
+unit |Jacobian| whatever G is, so the posterior density is the same function, with no
+Jacobian term: only the geometry the sampler meets changes, and the ridge becomes the
+straight line φ_Φ ≈ 0. Then φ = φ₀ + Lη, L the Cholesky factor of the point fit's Laplace
+covariance carried to φ (JΣJᵀ, J = ∂S/∂θ at θ₀): the chains' η is O(1) in every direction
+(see [`antherjax.fit.chains.whitened`][]).
 
-Where the ridge leaves Φ's prior interval (or λ0⁺ crosses λ0⁻, where it has no point), g is
-held at the interval's logit ±`LOGIT_CLIP`: the map stays a bijection and continuous; the
-posterior has no mass there. The shear is off (S = identity) unless λ0⁺ and Φ are both
-free, and where the point fit has λ0⁺ = λ0⁻.
+Why rotated: along the ridge θ_λ rises and sθ_Φ falls, so a runs monotonically along all of
+it, from −∞ where it leaves Φ's prior to +∞ where it leaves λ0⁺'s, and both ends are the
+logit's smooth exponential tails. A shear of θ_Φ over θ_λ alone (the chains' coordinates
+until 2026-12-20) must follow the ridge's θ_Φ up to +∞ at the λ0⁺ where it reaches Φ's upper
+bound: there the map's slope had no bound, and the end of the partial demo wall's posterior
+was a log barrier in φ_λ, 10⁻³ wide, against a funnel in φ_Φ 250× wider than at the fit.
+Its divergent trajectories ended there (Φ held at 50, λ0⁺ below the ridge's end, log density
+10³–10⁵ below the draws').
+
+The placement is slid along the outline's arc as well ([`slide`][antherjax.fit.ridge.slide]):
+an outline that covers only part of the wall slides along it, a rotation about the centre of
+curvature that the (rotation, tx, ty) placement sees as a thin curved sheet.
+
+The shear is off (S = identity) unless λ0⁺ and Φ are both free, and where the point fit has
+λ0⁺ = λ0⁻.
 
 **Newton anchors along the ridge** ([`ridge_anchors`][antherjax.fit.ridge.ridge_anchors]).
 The likelihood's Newton solve starts from a first-order guess u_a + S(p − p_a) about an
@@ -56,11 +70,10 @@ from ..model.params import FIELDS
 from ..solvers import shooting
 from .curve import WallSpec, case_wall, sensitivity
 from .free import NAMES, FreeMap, array_module
+from .geometry import rotate
 from .likelihood import Target, fast_wall, from_z, nearest_anchor, to_z
 
-#: g's range: θ_Φ = ±this is Φ at 10⁻⁹ of its prior interval from a bound, where the
-#: posterior's density (the logit Jacobian, ≈ e^{−|θ|}) is negligible.
-LOGIT_CLIP = 20.0
+_SQRT2 = 2.0 ** 0.5
 _PHI, _BETA, _LMINUS, _LPLUS = (NAMES.index(n) for n in ("phi", "beta", "lambda_minus",
                                                           "lambda_plus"))
 
@@ -72,6 +85,7 @@ class Frame(NamedTuple):
     chol: jax.Array  # L, the Cholesky factor of the Laplace covariance in φ
     m0: jax.Array  # m at the point fit
     side: jax.Array  # sign(λ0⁺ − λ0⁻) at the point fit; 0 turns the shear off
+    pivot: jax.Array  # (r₀, t₀ − C): the slide along the outline's arc; t₀ − C = 0 turns it off
 
 
 def sheared(free: FreeMap) -> bool:
@@ -97,30 +111,149 @@ def ridge_log_curvature(theta, target: Target, free: FreeMap):
     return log_curvature(free.set(target.p_base, to_z(theta, target, free.size)))
 
 
-def ridge_phi(theta, target: Target, free: FreeMap, m0, side):
-    """g: θ_Φ on the ridge m = m₀ at θ's other coordinates (θ's own Φ entry is not read)."""
-    k = free.names.index("phi")
-    p = free.set(target.p_base, to_z(theta, target, free.size))
-    d = jnp.maximum(side * (p[_LPLUS] - p[_LMINUS]), 1e-300)  # beyond λ0⁻: Φ → ∞, clipped
-    q = (log_phi_on_ridge(p, m0, d) - target.offset[k]) / target.width[k]
-    q = jnp.clip(q, jax.nn.sigmoid(-LOGIT_CLIP), jax.nn.sigmoid(LOGIT_CLIP))
-    return jnp.where(side != 0, jnp.log(q) - jnp.log1p(-q), 0.0)
+#: Bisection steps, then Newton steps, of the ridge's parameter w in [`ridge_b`][]: straight-line
+#: code (a loop's per-iteration overhead on CPU would cost more than its arithmetic).
+BISECTIONS, NEWTONS = 12, 5
+#: w's range (λ0⁺ = λ_a + (λ_b − λ_a)σ(w)): σ(±30) ≈ 10⁻¹³; beyond it the ridge is continued
+#: along its tangent, where the posterior has no mass.
+RIDGE_W = 30.0
+_TINY = 1e-300
+
+
+def ridge_logits(w, p, target: Target, free: FreeMap, m0, side):
+    """(θ_λ, θ_Φ) of the point of the ridge m = m₀ at parameter w (traceable).
+
+    The ridge is λ0⁺ ∈ (λ_a, λ_b), the interval in which both λ0⁺ and Φ = e^{m₀}(1 + β)/d,
+    d = side·(λ0⁺ − λ0⁻), are inside their priors; λ0⁺ = λ_a + Δσ(w) = λ_b − Δσ(−w),
+    Δ = λ_b − λ_a. Each logit is log(gap to its lower bound) − log(gap to its upper bound),
+    the gaps written from whichever end is near, so that w = ±30 keeps full precision."""
+    kl, kp = free.names.index("lambda_plus"), free.names.index("phi")
+    lam_lo = jnp.exp(target.offset[kl])
+    lam_hi = jnp.exp(target.offset[kl] + target.width[kl])
+    c = jnp.exp(m0 + jnp.log1p(p[_BETA]))
+    d_min = c / jnp.exp(target.offset[kp] + target.width[kp])  # Φ at its upper bound
+    d_max = c / jnp.exp(target.offset[kp])
+    lm = p[_LMINUS]
+    up = side > 0
+    lam_a = jnp.maximum(lam_lo, jnp.where(up, lm + d_min, lm - d_max))
+    lam_b = jnp.minimum(lam_hi, jnp.where(up, lm + d_max, lm - d_min))
+    delta = jnp.maximum(lam_b - lam_a, 1e-12 * lam_hi)
+    e_lo, e_hi = delta * jax.nn.sigmoid(w), delta * jax.nn.sigmoid(-w)
+    pos = lambda x: jnp.maximum(x, _TINY)  # noqa: E731
+    theta_l = (jnp.log(pos(jnp.log1p(pos((lam_a - lam_lo) + e_lo) / lam_lo)))
+               - jnp.log(pos(-jnp.log1p(-pos((lam_hi - lam_b) + e_hi) / lam_hi))))
+    above_min = jnp.where(up, (lam_a - lm - d_min) + e_lo, (lm - d_min - lam_b) + e_hi)
+    below_max = jnp.where(up, (lm + d_max - lam_b) + e_hi, (lam_a - lm + d_max) + e_lo)
+    gap_hi = jnp.log1p(pos(above_min) / d_min)  # log Φ_max − log Φ
+    gap_lo = -jnp.log1p(-pos(below_max) / d_max)  # log Φ − log Φ_min
+    return theta_l, jnp.log(pos(gap_lo)) - jnp.log(pos(gap_hi))
+
+
+def ridge_b(a, p, target: Target, free: FreeMap, m0, side):
+    """G(a): b on the ridge at a, in the rotated coordinates a = (θ_λ − sθ_Φ)/√2,
+    b = (θ_λ + sθ_Φ)/√2, s = `side` (traceable; β and λ0⁻ from `p`).
+
+    a is monotone along the ridge, from −∞ where it leaves Φ's prior (or λ0⁺'s lower bound)
+    to +∞ where it leaves λ0⁺'s upper bound (or Φ's lower bound): w solves a(w) = a by
+    bisection on ±`RIDGE_W`, then Newton; G is then the first-order value about that w (held
+    fixed), b(w) + b'(w)/a'(w)·(a − a(w)), which is exact at the root, carries the implicit
+    derivative, and continues the ridge along its tangent past ±`RIDGE_W`."""
+    s = jnp.where(side < 0, -1.0, 1.0)
+
+    def ab(w):
+        tl, tp = ridge_logits(w, p, target, free, m0, side)
+        return jnp.stack([tl - s * tp, tl + s * tp]) / _SQRT2
+
+    lo, hi = -RIDGE_W, RIDGE_W
+    lo, hi = jnp.asarray(lo, dtype=float), jnp.asarray(hi, dtype=float)
+    a_ = jax.lax.stop_gradient(a)
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        below = ab(mid)[0] < a_
+        lo, hi = jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+    w = 0.5 * (lo + hi)
+    for _ in range(NEWTONS):
+        val, slope = jax.jvp(lambda v: ab(v)[0], (w,), (jnp.ones_like(w),))
+        w = jnp.clip(w - (val - a_) / slope, lo, hi)
+    w = jax.lax.stop_gradient(w)
+    val, slope = jax.jvp(ab, (w,), (jnp.ones_like(w),))
+    return val[1] + slope[1] / slope[0] * (a - val[0])
 
 
 def shear(theta, frame_or_m0, target: Target, free: FreeMap, inverse: bool = False):
-    """S(θ) (or S⁻¹(φ) with `inverse`); `frame_or_m0` a `Frame` or (m₀, side)."""
+    r"""S(θ) (or S⁻¹(φ) with `inverse`); `frame_or_m0` a `Frame` or (m₀, side).
+
+    $$\varphi_\lambda = a = (\theta_\lambda - s\theta_\Phi)/\sqrt2,\qquad
+      \varphi_\Phi = b - G(a),\quad b = (\theta_\lambda + s\theta_\Phi)/\sqrt2,$$
+
+    a rotation (or a reflection, s = −1) then a shear: unit |Jacobian|. Every other entry is
+    unchanged; G reads only β and λ0⁻ from them ([`ridge_b`][antherjax.fit.ridge.ridge_b])."""
     if not sheared(free):
         return theta
     m0, side = ((frame_or_m0.m0, frame_or_m0.side) if isinstance(frame_or_m0, Frame)
                 else frame_or_m0)
-    k = free.names.index("phi")
-    g = ridge_phi(theta, target, free, m0, side)
-    return theta.at[k].add(g if inverse else -g)
+    kl, kp = free.names.index("lambda_plus"), free.names.index("phi")
+    p = free.set(target.p_base, to_z(theta, target, free.size))
+    s = jnp.where(side < 0, -1.0, 1.0)
+    if inverse:
+        a = theta[kl]
+        b = theta[kp] + ridge_b(a, p, target, free, m0, side)
+        out = theta.at[kl].set((a + b) / _SQRT2).at[kp].set(s * (b - a) / _SQRT2)
+    else:
+        a = (theta[kl] - s * theta[kp]) / _SQRT2
+        b = (theta[kl] + s * theta[kp]) / _SQRT2
+        out = theta.at[kl].set(a).at[kp].set(b - ridge_b(a, p, target, free, m0, side))
+    return jnp.where(side != 0, out, theta)
+
+
+#: The slide is off where the outline's best-fitting circle has a radius above this (in L0):
+#: such an outline is nearly straight, and sliding along it is a translation, which the
+#: linear whitening already follows.
+SLIDE_MAX_RADIUS = 5.0
+
+
+def outline_pivot(theta0, target: Target, k: int) -> np.ndarray:
+    """(r₀, t₀ − C) of the slide at the point fit θ₀ (host): its rotation r₀ and translation
+    t₀, and C the centre of the circle that best fits the outline's points placed in the
+    model frame (Kåsa's algebraic fit: |q|² = 2C·q + c by least squares). Lever 0 where the
+    fit is degenerate or its radius is above `SLIDE_MAX_RADIUS`."""
+    theta0 = np.asarray(theta0, dtype=float)
+    r0, t0 = theta0[k], theta0[k + 1:k + 3]
+    x = np.asarray(target.data.points)[np.asarray(target.data.weights) > 0]
+    q = np.asarray(rotate(x, r0)) + t0
+    a = np.column_stack([2.0 * q, np.ones(len(q))])
+    sol, _, rank, _ = np.linalg.lstsq(a, np.sum(q * q, axis=1), rcond=None)
+    centre = sol[:2]
+    radius2 = sol[2] + centre @ centre
+    lever = t0 - centre
+    if rank < 3 or not np.isfinite(radius2) or radius2 > SLIDE_MAX_RADIUS ** 2:
+        lever = np.zeros(2)
+    return np.concatenate([[r0], lever])
+
+
+def slide(theta, pivot, k: int, inverse: bool = False):
+    r"""The slide of the placement along the outline's arc: the translation less what a
+    rotation about the arc's centre C brings with it,
+
+    $$\varphi_t = \theta_t - \big(R(\theta_r - r_0) - I\big)(t_0 - C),$$
+
+    (with `inverse`, θ_t = φ_t + the same term; θ_r = φ_r), a unit-Jacobian shear.
+
+    Why: an outline that covers only part of the wall can slide along it, and a slide is a
+    rotation about the centre of curvature, not about the outline's centroid, which the
+    placement rotates about: in (rotation, tx, ty) the posterior is a thin curved sheet,
+    which no constant metric follows (the partial demo wall: rotation sd 0.08 rad, ty sd
+    0.056 L0, of which 0.019 is left about the slide; docs/fitting.md, (6))."""
+    dr = theta[k] - pivot[0]
+    lever = pivot[1:3]
+    move = rotate(lever, dr) - lever
+    return theta.at[k + 1:k + 3].add(move if inverse else -move)
 
 
 def position(eta, frame: Frame, target: Target, free: FreeMap):
     """θ of the chains' coordinates η: S⁻¹(φ₀ + Lη) (traceable; unit-determinant up to L)."""
-    return shear(frame.phi0 + frame.chol @ eta, frame, target, free, inverse=True)
+    phi = slide(frame.phi0 + frame.chol @ eta, frame.pivot, free.size, inverse=True)
+    return shear(phi, frame, target, free, inverse=True)
 
 
 @program("posterior-positions", static_argnums=(3,))
@@ -129,23 +262,25 @@ def positions(etas, frame: Frame, target: Target, free: FreeMap):
     return jax.vmap(lambda eta: position(eta, frame, target, free))(etas)
 
 
-@program("posterior-shear", static_argnums=(2,))
-def _shear_at(theta0, target: Target, free: FreeMap):
+@program("posterior-shear", static_argnums=(3,))
+def _shear_at(theta0, pivot, target: Target, free: FreeMap):
     if sheared(free):
         m0, side = ridge_log_curvature(theta0, target, free)
     else:
         m0, side = jnp.zeros(()), jnp.zeros(())
-    fwd = lambda th: shear(th, (m0, side), target, free)  # noqa: E731
+    fwd = lambda th: slide(shear(th, (m0, side), target, free), pivot, free.size)  # noqa: E731
     return fwd(theta0), jax.jacfwd(fwd)(theta0), m0, side
 
 
 def make_frame(theta0, cov, target: Target, free: FreeMap) -> Frame:
     """The frame at the point fit θ₀ with its Laplace covariance `cov` (in θ) (host)."""
-    phi0, jac, m0, side = _shear_at(jnp.asarray(theta0, dtype=float), target, free)
+    pivot = outline_pivot(theta0, target, free.size)
+    phi0, jac, m0, side = _shear_at(jnp.asarray(theta0, dtype=float), jnp.asarray(pivot),
+                                    target, free)
     jac = np.asarray(jac)
     cov_phi = jac @ np.asarray(cov) @ jac.T
     chol = np.linalg.cholesky(0.5 * (cov_phi + cov_phi.T))
-    return Frame(phi0, jnp.asarray(chol), m0, side)
+    return Frame(phi0, jnp.asarray(chol), m0, side, jnp.asarray(pivot))
 
 
 def step_along_ridge(z, target: Target, free: FreeMap, d_lambda: float) -> np.ndarray:
