@@ -5,8 +5,9 @@ For each seed, `aj.sample_posterior(outline, L0, free=("lambda_plus", "phi"))` (
 chains, as the benchmark), then, over the sixths of its λ0⁺ draws:
 
 - Φ's median, and the spread (sd) of the draws across the ridge in the chains' sheared
-  coordinate φ_Φ = θ_Φ − g(θ_λ) (`antherjax.fit.ridge.shear`; θ the logit coordinates): one
-  step size serves the whole ridge only if this spread is about the same along it;
+  coordinate φ_Φ = b − G(a) (`antherjax.fit.ridge.shear`: (a, b) the logit coordinates
+  (θ_λ, θ_Φ) rotated by 45°, G the ridge): one step size serves the whole ridge only if this
+  spread is about the same along it;
 - how many of the draws were reached by a divergent transition (`Posterior.divergent`);
 - at the draw with the lowest λ0⁺: its Φ, and whether one step of 0.005 further down the
   ridge leaves Φ's prior interval (then the prior, not the model, ends the range there) or
