@@ -12,6 +12,7 @@ import pytest
 
 import antherjax as aj
 from antherjax.fit.free import NAMES, FreeMap
+from antherjax.fit.geometry import rotate
 from antherjax.fit.likelihood import from_z, to_z
 from antherjax.fit.posterior import laplace_cov, posterior_setup
 from antherjax.fit.priors import parse_priors
@@ -19,7 +20,6 @@ from antherjax.fit.ridge import (ANCHOR_STEP, ANCHORS, EDGE_STEP, along_ridge, a
                                  SLIDE_MAX_RADIUS, log_curvature, make_frame, outline_pivot,
                                  position, positions, prior_edges, ridge_anchors,
                                  ridge_log_curvature, shear, slide, solver_edges)
-from antherjax.fit.geometry import rotate
 
 L0 = 2000.0
 FREE = FreeMap.of(("lambda_plus", "phi"))

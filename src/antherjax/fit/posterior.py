@@ -382,7 +382,7 @@ def sample_posterior(
     - `target_accept`: the mean acceptance rate the adaptation tunes the step size to (as
       Stan's adapt_delta; default 0.9, not Stan's 0.8): higher takes smaller steps, fewer
       divergent transitions and more time. At 0.9 the closed, curled and open demo walls
-      have none; at 0.8 they had up to 223 (docs/fitting.md).
+      have none; at 0.8 the open wall had up to 137 (docs/fitting.md).
 
     **Returns:** a [`antherjax.Posterior`][]. Divergences, R-hat > 1.05, ESS < 100, a
     posterior pressed against its prior's bounds, and an end of its λ0⁺ range set by a failed
