@@ -76,37 +76,46 @@ def test_the_ridge_is_a_straight_line(setup):
         assert abs(phi[0] - phi0[0]) > 0.1
 
 
-def ridge_theta(s, frame, lam):
-    """θ₀ with λ0⁺ = `lam` and Φ on the ridge m = m₀ there (host; Φ may leave its prior)."""
-    p = np.asarray(FREE.set(np.asarray(s.target.p_base), np.asarray(
-        to_z(jnp.asarray(s.theta0), s.target, FREE.size))))
+def ridge_theta(s, m0, side, lam):
+    """θ₀ with λ0⁺ = `lam` and Φ on the ridge (m₀, side) there (host; Φ may leave its prior)."""
     z = np.array(to_z(jnp.asarray(s.theta0), s.target, FREE.size))
+    p = np.asarray(FREE.set(np.asarray(s.target.p_base), z))
     z[0] = np.log(lam)
-    z[1] = float(frame.m0) + np.log1p(p[NAMES.index("beta")]) - np.log(
-        float(frame.side) * (lam - p[NAMES.index("lambda_minus")]))
-    return from_z(z, np.asarray(s.target.offset), np.asarray(s.target.width), FREE.size), p
+    z[1] = m0 + np.log1p(p[NAMES.index("beta")]) - np.log(side * (lam - p[NAMES.index("lambda_minus")]))
+    return from_z(z, np.asarray(s.target.offset), np.asarray(s.target.width), FREE.size)
 
 
-def test_the_ridge_is_straight_to_both_of_its_ends(setup):
-    # from where the ridge reaches Φ's upper bound to λ0⁺'s upper bound, the chains' Φ
-    # coordinate stays 0 and their λ0⁺ coordinate a runs monotonically, to large |a| at
-    # both ends (the logits' tails), with no clip: the shear has bounded slope there
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_the_ridge_is_straight_to_both_of_its_ends(setup, side):
+    # from one end of the ridge to the other (where λ0⁺ or Φ reaches its prior bound), the
+    # chains' Φ coordinate stays 0 and their λ0⁺ coordinate a runs monotonically, to large |a|
+    # at both ends (the logits' tails), with no clip: the shear has bounded slope there. On
+    # the other side of λ0⁻ (λ0⁺ < λ0⁻, Φ rising with λ0⁺) too: there the ridge runs from
+    # λ0⁺'s lower bound (Φ = 2) to where Φ reaches 50 (λ0⁺ = 0.98).
     s, _, frame = setup
-    assert float(frame.side) == 1.0
-    _, p = ridge_theta(s, frame, 1.5)
-    lam_star = p[NAMES.index("lambda_minus")] + np.exp(float(frame.m0)) * (
-        1 + p[NAMES.index("beta")]) / np.exp(float(s.target.offset[1] + s.target.width[1]))
-    lam_hi = np.exp(float(s.target.offset[0] + s.target.width[0]))
-    lams = np.concatenate([lam_star + np.array([1e-9, 1e-6, 1e-3]), [1.2, 1.5, 1.8],
-                           lam_hi - np.array([1e-3, 1e-6, 1e-9])])
+    assert float(frame.side) == 1.0  # the fixture's fit has λ0⁺ > λ0⁻
+    p = np.asarray(s.target.p_base)
+    lm, beta = p[NAMES.index("lambda_minus")], p[NAMES.index("beta")]
+    lam_lo, lam_hi = np.exp(float(s.target.offset[0])), np.exp(float(s.target.offset[0] + s.target.width[0]))
+    phi_lo, phi_hi = np.exp(float(s.target.offset[1])), np.exp(float(s.target.offset[1] + s.target.width[1]))
+    if side > 0:
+        m0 = float(frame.m0)
+        ends = (lm + np.exp(m0) * (1 + beta) / phi_hi, lam_hi)
+    else:
+        assert lm == 1.0 and (lam_lo, phi_lo, phi_hi) == pytest.approx((0.5, 0.5, 50.0))
+        m0 = np.log(0.02 * 50.0) - np.log1p(beta)  # Φ(λ0⁻ − λ0⁺) = 1 on this ridge
+        ends = (lam_lo, lm - 1.0 / phi_hi)
+    lams = np.concatenate([ends[0] + np.array([1e-9, 1e-6, 1e-3]),
+                           np.linspace(ends[0], ends[1], 5)[1:-1],
+                           ends[1] - np.array([1e-3, 1e-6, 1e-9])])
     a = []
     for lam in lams:
-        th, _ = ridge_theta(s, frame, lam)
-        phi = np.asarray(shear(jnp.asarray(th), frame, s.target, FREE))
+        th = ridge_theta(s, m0, side, lam)
+        phi = np.asarray(shear(jnp.asarray(th), (m0, side), s.target, FREE))
         assert phi[1] == pytest.approx(0.0, abs=1e-8), lam
         a.append(phi[0])
-        np.testing.assert_allclose(shear(jnp.asarray(phi), frame, s.target, FREE, inverse=True),
-                                   th, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(shear(jnp.asarray(phi), (m0, side), s.target, FREE,
+                                         inverse=True), th, rtol=1e-10, atol=1e-10)
     assert np.all(np.diff(a) > 0)
     assert a[0] < -10 and a[-1] > 10
 
