@@ -503,15 +503,16 @@ def sample_posterior(
         notes.append(f"{n_div} divergent transitions of {chains * draws}: the sampler could not "
                      "follow parts of the posterior (near a prior or admissibility bound, or a "
                      "kink; Posterior.divergent and the corner plot show where); "
-                     f"treat the tails with care, or raise target_accept (now "
-                     f"{float(target_accept):g}; closer to 1 takes smaller steps)")
+                     f"treat the tails with care, or raise target_accept (--target-accept, "
+                     f"now {float(target_accept):g}; closer to 1 takes smaller steps)")
     for nm in fmap.names:
         s, pr = summary[nm], priors[nm]
         if s["rhat"] > RHAT_WARN:
             notes.append(f"R-hat of {nm} is {s['rhat']:.3f} > {RHAT_WARN}: the chains disagree; "
                          "run more draws")
         if s["ess"] < ESS_WARN:
-            notes.append(f"effective sample size of {nm} is {s['ess']:.0f} < {ESS_WARN:.0f}")
+            notes.append(f"effective sample size of {nm} is {s['ess']:.0f} < {ESS_WARN:.0f}: "
+                         "its mean and quantiles are uncertain; run more draws (draws=, --draws)")
         span = (math.log(pr.high / pr.low) if pr.kind == "log-uniform" else pr.high - pr.low)
         pos_lo = math.log(s["q05"] / pr.low) if pr.kind == "log-uniform" else s["q05"] - pr.low
         pos_hi = math.log(pr.high / s["q95"]) if pr.kind == "log-uniform" else pr.high - s["q95"]
