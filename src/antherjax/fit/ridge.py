@@ -120,13 +120,11 @@ RIDGE_W = 30.0
 _TINY = 1e-300
 
 
-def ridge_logits(w, p, target: Target, free: FreeMap, m0, side):
-    """(θ_λ, θ_Φ) of the point of the ridge m = m₀ at parameter w (traceable).
-
-    The ridge is λ0⁺ ∈ (λ_a, λ_b), the interval in which both λ0⁺ and Φ = e^{m₀}(1 + β)/d,
-    d = side·(λ0⁺ − λ0⁻), are inside their priors; λ0⁺ = λ_a + Δσ(w) = λ_b − Δσ(−w),
-    Δ = λ_b − λ_a. Each logit is log(gap to its lower bound) − log(gap to its upper bound),
-    the gaps written from whichever end is near, so that w = ±30 keeps full precision."""
+def ridge_ends(p, target: Target, free: FreeMap, m0, side) -> tuple:
+    """What the ridge m = m₀ is at p's β and λ0⁻, whatever point of it (traceable): whether
+    Φ falls with λ0⁺ (side > 0), λ0⁻, λ0⁺'s prior bounds, d = side·(λ0⁺ − λ0⁻) at Φ's upper
+    and lower prior bounds, and the interval (λ_a, λ_b) of λ0⁺ in which both λ0⁺ and
+    Φ = e^{m₀}(1 + β)/d are inside their priors, with its length Δ."""
     kl, kp = free.names.index("lambda_plus"), free.names.index("phi")
     lam_lo = jnp.exp(target.offset[kl])
     lam_hi = jnp.exp(target.offset[kl] + target.width[kl])
@@ -138,6 +136,15 @@ def ridge_logits(w, p, target: Target, free: FreeMap, m0, side):
     lam_a = jnp.maximum(lam_lo, jnp.where(up, lm + d_min, lm - d_max))
     lam_b = jnp.minimum(lam_hi, jnp.where(up, lm + d_max, lm - d_min))
     delta = jnp.maximum(lam_b - lam_a, 1e-12 * lam_hi)
+    return up, lm, lam_lo, lam_hi, d_min, d_max, lam_a, lam_b, delta
+
+
+def ridge_logits(w, ends):
+    """(θ_λ, θ_Φ) of the point of the ridge `ends` ([`ridge_ends`][]) at parameter w
+    (traceable): λ0⁺ = λ_a + Δσ(w) = λ_b − Δσ(−w). Each logit is log(gap to its lower bound)
+    − log(gap to its upper bound), the gaps written from whichever end is near, so that
+    w = ±30 keeps full precision."""
+    up, lm, lam_lo, lam_hi, d_min, d_max, lam_a, lam_b, delta = ends
     e_lo, e_hi = delta * jax.nn.sigmoid(w), delta * jax.nn.sigmoid(-w)
     pos = lambda x: jnp.maximum(x, _TINY)  # noqa: E731
     theta_l = (jnp.log(pos(jnp.log1p(pos((lam_a - lam_lo) + e_lo) / lam_lo)))
@@ -155,28 +162,29 @@ def ridge_b(a, p, target: Target, free: FreeMap, m0, side):
 
     a is monotone along the ridge, from −∞ where it leaves Φ's prior (or λ0⁺'s lower bound)
     to +∞ where it leaves λ0⁺'s upper bound (or Φ's lower bound): w solves a(w) = a by
-    bisection on ±`RIDGE_W`, then Newton; G is then the first-order value about that w (held
-    fixed), b(w) + b'(w)/a'(w)·(a − a(w)), which is exact at the root, carries the implicit
+    bisection on ±`RIDGE_W`, then Newton, with a and the ridge held fixed (no derivative is
+    carried through the search); G is then the first-order value about that w,
+    b(w) + b'(w)/a'(w)·(a − a(w)), which is exact at the root, carries the implicit
     derivative, and continues the ridge along its tangent past ±`RIDGE_W`."""
     s = jnp.where(side < 0, -1.0, 1.0)
+    ends = ridge_ends(p, target, free, m0, side)
 
-    def ab(w):
-        tl, tp = ridge_logits(w, p, target, free, m0, side)
+    def ab(w, ends):
+        tl, tp = ridge_logits(w, ends)
         return jnp.stack([tl - s * tp, tl + s * tp]) / _SQRT2
 
-    lo, hi = -RIDGE_W, RIDGE_W
-    lo, hi = jnp.asarray(lo, dtype=float), jnp.asarray(hi, dtype=float)
+    fixed = jax.tree_util.tree_map(jax.lax.stop_gradient, ends)
     a_ = jax.lax.stop_gradient(a)
+    lo, hi = jnp.asarray(-RIDGE_W, dtype=float), jnp.asarray(RIDGE_W, dtype=float)
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
-        below = ab(mid)[0] < a_
+        below = ab(mid, fixed)[0] < a_
         lo, hi = jnp.where(below, mid, lo), jnp.where(below, hi, mid)
     w = 0.5 * (lo + hi)
     for _ in range(NEWTONS):
-        val, slope = jax.jvp(lambda v: ab(v)[0], (w,), (jnp.ones_like(w),))
+        val, slope = jax.jvp(lambda v: ab(v, fixed)[0], (w,), (jnp.ones_like(w),))
         w = jnp.clip(w - (val - a_) / slope, lo, hi)
-    w = jax.lax.stop_gradient(w)
-    val, slope = jax.jvp(ab, (w,), (jnp.ones_like(w),))
+    val, slope = jax.jvp(lambda v: ab(v, ends), (w,), (jnp.ones_like(w),))
     return val[1] + slope[1] / slope[0] * (a - val[0])
 
 
