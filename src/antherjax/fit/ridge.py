@@ -140,10 +140,11 @@ def ridge_ends(p, target: Target, free: FreeMap, m0, side) -> tuple:
 
 
 def ridge_logits(w, ends):
-    """(θ_λ, θ_Φ) of the point of the ridge `ends` ([`ridge_ends`][]) at parameter w
-    (traceable): λ0⁺ = λ_a + Δσ(w) = λ_b − Δσ(−w). Each logit is log(gap to its lower bound)
-    − log(gap to its upper bound), the gaps written from whichever end is near, so that
-    w = ±30 keeps full precision."""
+    """(θ_λ, θ_Φ) of the point of the ridge `ends`
+    ([`ridge_ends`][antherjax.fit.ridge.ridge_ends]) at parameter w (traceable):
+    λ0⁺ = λ_a + Δσ(w) = λ_b − Δσ(−w). Each logit is log(gap to its lower bound) − log(gap to
+    its upper bound), the gaps written from whichever end is near, so that w = ±30 keeps full
+    precision."""
     up, lm, lam_lo, lam_hi, d_min, d_max, lam_a, lam_b, delta = ends
     e_lo, e_hi = delta * jax.nn.sigmoid(w), delta * jax.nn.sigmoid(-w)
     pos = lambda x: jnp.maximum(x, _TINY)  # noqa: E731
