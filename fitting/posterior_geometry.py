@@ -13,7 +13,23 @@ chains, as the benchmark), then, over the sixths of its λ0⁺ draws:
   ridge leaves Φ's prior interval (then the prior, not the model, ends the range there) or
   what `aj.equilibrium` finds there.
 
-Usage: python fitting/posterior_geometry.py [FILE] [--L0 2000] [--seeds 0,1,2]
+And what sets the step size NUTS can take (`--stiffness`, at 200 draws evenly spread):
+
+- the largest eigenvalue of the log density's Hessian (finite differences of its gradient) in
+  the chains' coordinates (`antherjax.fit.ridge`), whitened by the draws' own covariance
+  there, which is what the adapted dense metric approximates: about 1 where the posterior is
+  Gaussian. A leapfrog step is stable only below about 2/sqrt(eigenvalue), so the stiffest
+  place the chains visit sets the step size for all of them;
+- the statistical leverage of the outline's last point (the one nearest the tip), of its
+  first point and the largest of the others': the Gauss–Newton hat-matrix diagonal
+  w_i J_i^T (J^T W J)^-1 J_i, 0 to 1, mean (free + 3) / points; 1 means the point alone fixes a
+  direction of the parameters;
+- at the stiffest tenth of those draws, which point leads the Gauss–Newton curvature along the
+  stiffest direction, and its share. Where the model wall's end falls short of the last
+  point, that point's distance is to the tip, and grows with the wall's length (L0 times the
+  change in stretch), not with its shape.
+
+Usage: python fitting/posterior_geometry.py [FILE] [--L0 2000] [--seeds 0,1,2] [--stiffness]
 (default FILE: data/demo/lily_partial_case_ii.csv); prints the figures.
 """
 
@@ -27,10 +43,12 @@ import numpy as np
 
 import antherjax as aj
 from antherjax.fit.free import FreeMap
-from antherjax.fit.likelihood import from_z
-from antherjax.fit.posterior import posterior_setup
+from antherjax.fit.likelihood import distances_um, from_z, to_z
+from antherjax.fit.chains import whitened
+from antherjax.fit.posterior import laplace_cov, posterior_setup
 from antherjax.fit.priors import parse_priors
-from antherjax.fit.ridge import prior_position, ridge_log_curvature, shear, step_along_ridge
+from antherjax.fit.ridge import (make_frame, position, prior_position, ridge_log_curvature,
+                                 shear, slide, step_along_ridge)
 from antherjax.model.params import FIELDS
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -43,6 +61,8 @@ def main():
                     default=os.path.join(HERE, "..", "data", "demo", "lily_partial_case_ii.csv"))
     ap.add_argument("--L0", type=float, default=2000.0)
     ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--stiffness", action="store_true",
+                    help="also the Hessian's largest eigenvalue and the points' leverage")
     args = ap.parse_args()
     params = aj.AntherParams.lily()
     out = aj.read_outline(args.file)
@@ -87,6 +107,59 @@ def main():
         prior = post.priors["phi"]
         print(f"  lowest draw: lambda_plus {lam[low]:.4f}, phi {phi[low]:.2f} (prior "
               f"{prior.low:g}:{prior.high:g}); 0.005 further down the ridge: {text}")
+        if args.stiffness:
+            stiffness(theta, s, fmap)
+
+
+def stiffness(theta, s, fmap, n_draws=200, h=1e-4):
+    """Print the Hessian's largest eigenvalue in the chains' coordinates whitened by the draws'
+    covariance there, the leverage of the outline's end points and the last point's share of
+    the stiffest direction (module docstring)."""
+    k = fmap.size
+    frame = make_frame(s.theta0, laplace_cov(s.theta0, s.target, fmap, s.fast), s.target, fmap)
+
+    def to_eta(t):  # the inverse of antherjax.fit.ridge.position
+        phi = slide(shear(t, frame, s.target, fmap), frame.pivot, k)
+        return jnp.linalg.solve(frame.chol, phi - frame.phi0)
+
+    eta_all = np.asarray(jax.jit(jax.vmap(to_eta))(jnp.asarray(theta)))
+    eta = eta_all[np.linspace(0, len(theta) - 1, n_draws).astype(int)]
+    chol = np.linalg.cholesky(np.cov(eta_all.T))  # the draws' own metric in η
+    grad = jax.jit(jax.vmap(jax.grad(whitened(s.target, fmap, s.fast, frame))))
+    cols = []
+    for j in range(eta.shape[1]):
+        step = h * chol[:, j]
+        cols.append((np.asarray(grad(jnp.asarray(eta + step))) -
+                     np.asarray(grad(jnp.asarray(eta - step)))) / (2 * h) @ chol)
+    hess = -np.stack(cols, 1)
+    vals, vecs = np.linalg.eigh(0.5 * (hess + np.swapaxes(hess, 1, 2)))
+    top = vals[:, -1]
+
+    def dist(e):
+        z = to_z(position(e, frame, s.target, fmap), s.target, k)
+        return distances_um(z, fmap, s.target.p_base, s.target.anchor, s.target.data, s.fast)[0]
+
+    jac = np.asarray(jax.jit(jax.vmap(jax.jacfwd(dist)))(jnp.asarray(eta)))  # (m, points, d)
+    w = np.asarray(s.target.data.weights)
+    info = np.einsum("mni,n,mnj->mij", jac, w, jac)
+    lev = np.einsum("mni,mij,mnj->mn", jac, np.linalg.inv(info), jac) * w
+    stiff = top >= np.quantile(top, 0.9)
+    along = np.einsum("mni,ij,mj->mn", jac, chol, vecs[:, :, -1]) ** 2 * w
+    share = along[stiff] / along[stiff].sum(1, keepdims=True)
+    lead = np.argmax(share, axis=1)
+    n_points = share.shape[1]
+    common = int(np.bincount(lead).argmax())  # 0-based; n_points - 1 is the last point
+    q = np.quantile(top, [0.5, 0.9, 1.0])
+    print(f"  stiffness at {n_draws} draws: largest Hessian eigenvalue in the chains' "
+          f"coordinates whitened by the draws median {q[0]:.1f}, q90 {q[1]:.1f}, max {q[2]:.1f} "
+          f"(largest stable step ~ {2 / np.sqrt(q[2]):.2f}); leverage (median) of the last "
+          f"point {np.median(lev[:, -1]):.3f}, the first {np.median(lev[:, 0]):.3f}, the "
+          f"largest other {np.median(lev[:, 1:-1].max(1)):.3f} (mean "
+          f"{eta.shape[1] / lev.shape[1]:.3f}); at the stiffest tenth the Gauss-Newton "
+          f"curvature along the stiffest direction is led by point {common} of {n_points} at "
+          f"{int(np.sum(lead == common))} of {int(stiff.sum())} draws (the leading point's "
+          f"share, median {np.median(share.max(1)):.2f}; the last point's "
+          f"{np.median(share[:, -1]):.2f})")
 
 
 if __name__ == "__main__":
