@@ -3,8 +3,14 @@
 Each outline is the model's equilibrium wall (lily parameters, Fig. 2, L0* = 2000 µm) at a
 known hydration, sampled at unevenly spaced points, with Gaussian noise, rotated and
 translated. Deterministic: `python data/make_demo.py` rewrites the same files (seeds below).
+
+`python data/make_demo.py --even DIR` writes the same walls evenly clicked (`uneven=0`: the
+demo files crowd their points towards the base, and their tip point lies 730–880 µm from its
+neighbour) into DIR instead, for benchmarks that compare the two
+(`benchmarks/bench_posterior.py DIR/*.csv`).
 """
 
+import argparse
 import os
 
 import antherjax as aj
@@ -21,15 +27,21 @@ DEMOS = {
 
 
 def main():
-    os.makedirs(HERE, exist_ok=True)
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--even", metavar="DIR",
+                    help="write the walls evenly clicked (uneven=0) into DIR, not data/demo")
+    args = ap.parse_args()
+    folder, uneven, suffix = (args.even, 0.0, "_even") if args.even else (HERE, 1.0, "")
+    os.makedirs(folder, exist_ok=True)
     params = aj.AntherParams.lily()
     tr = aj.transitions(params)
     for name, (lam, noise, cov, rot, shift, seed) in DEMOS.items():
         out, eq = aj.synthetic_outline(params, lam, L0_UM, n=60, noise_um=noise, coverage=cov,
-                                       rotation=rot, translation_um=shift, uneven=1.0,
+                                       rotation=rot, translation_um=shift, uneven=uneven,
                                        seed=seed, transitions=tr)
-        out.to_csv(os.path.join(HERE, f"{name}.csv"),
-                   metadata={"true_case": eq.case, "generator": "data/make_demo.py"})
+        generator = "data/make_demo.py" + (" --even" if args.even else "")
+        out.to_csv(os.path.join(folder, f"{name}{suffix}.csv"),
+                   metadata={"true_case": eq.case, "generator": generator})
         print(f"{name}: case {eq.case}, lambda_plus {lam}, {out.n} points")
 
 

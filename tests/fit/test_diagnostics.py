@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from antherjax.fit.diagnostics import (
-    LENGTH_RANGE, diagnose, outline_noise, robust_scale, runs_z, traced_length,
+    LENGTH_RANGE, diagnose, leverage, outline_noise, robust_scale, runs_z, traced_length,
 )
 
 
@@ -95,3 +95,33 @@ def test_outliers_and_reversed_order_are_warnings_that_keep_it_adequate():
     # The same outliers pull a plain least-squares fit: then they make it inadequate.
     plain = diagnose(xy, d, t / 3.0, x, y, 1000.0, converged=True, robust=False)
     assert not plain.adequate and any("pull this least-squares fit" in w for w in plain.warnings)
+
+
+def test_leverage_is_the_hat_matrix_diagonal():
+    rng = np.random.default_rng(7)
+    jac = rng.standard_normal((30, 4))
+    hat = jac @ np.linalg.solve(jac.T @ jac, jac.T)
+    h = leverage(jac)
+    assert np.allclose(h, np.diag(hat), atol=1e-12)
+    assert h.sum() == pytest.approx(4.0) and np.all((h >= 0) & (h <= 1 + 1e-12))
+    # A column that only one row sees: that row fixes its direction alone (h = 1), and a
+    # rank-deficient Jacobian (a repeated column) gives the projection on its span.
+    lone = np.column_stack([jac, np.eye(30)[:, 12]])
+    assert leverage(lone)[12] == pytest.approx(1.0)
+    assert leverage(np.column_stack([jac, jac[:, :1]])).sum() == pytest.approx(4.0)
+    assert not leverage(np.full((5, 2), np.nan)).any()  # not finite: nothing named
+
+
+def test_a_lone_point_that_fixes_the_fit_is_named_and_a_crowded_one_is_not():
+    x, y, _ = _model_wall()
+    xy, t = _arc(noise=3.0, seed=5)
+    d = np.random.default_rng(5).normal(0.0, 3.0, len(xy))
+    lev = np.full(len(xy), 0.05)
+    lev[[0, 40]] = 0.97  # point 0 with the usual spacing, point 40 isolated
+    xy[40] += 300.0 * (xy[40] - xy[39]) / np.hypot(*(xy[40] - xy[39]))
+    res = diagnose(xy, d, t / 3.0, x, y, 1000.0, converged=True, lev=lev)
+    named = [w for w in res.warnings if "fixes a direction" in w]
+    assert len(named) == 1 and named[0].startswith("point 40 fixes") and "0.970" in named[0]
+    assert "3.0% of itself" in named[0]
+    assert res.leverage_max == pytest.approx(0.97) and res.to_dict()["leverage_max"] == 0.97
+    assert diagnose(xy, d, t / 3.0, x, y, 1000.0, converged=True).to_dict()["leverage_max"] is None

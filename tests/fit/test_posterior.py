@@ -276,7 +276,22 @@ def test_a_refused_start_names_why_the_point_fit_is_not_adequate(synthetic, lily
         aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), fit=bad)
     msg = str(err.value)
     assert "lambda_plus = 3 lies outside its prior 0.5:2" in msg and "\n" not in msg
+    assert "prior='lambda_plus=0.5:3.3' (--prior lambda_plus=0.5:3.3)" in msg
     assert msg.endswith(f"the point fit is not adequate: {units}")
+
+
+def test_the_advice_for_a_fit_outside_its_prior_holds_it():
+    from antherjax.fit.free import FreeMap
+    from antherjax.fit.posterior import widen_prior
+    from antherjax.fit.priors import Prior, parse_priors
+
+    assert "lambda_plus=0.5:2.35" in widen_prior("lambda_plus", 2.133, Prior("log-uniform", 0.5, 2.0))
+    assert "phi=0.409:50" in widen_prior("phi", 0.45, Prior("log-uniform", 0.5, 50.0))
+    # uniform: padded by a tenth of the prior's width (or of the value, if larger)
+    assert "x0=0.02:0.6" in widen_prior("x0", 0.07, Prior("uniform", 0.1, 0.6))
+    assert "kappa0=-10:12" in widen_prior("kappa0", 10.0, Prior("uniform", -10.0, 10.0))
+    parsed = parse_priors(FreeMap.of(("lambda_plus",)), "lambda_plus=0.5:2.35")  # the advice parses
+    assert parsed["lambda_plus"].high == 2.35
 
 
 @pytest.mark.slow

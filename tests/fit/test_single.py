@@ -12,6 +12,7 @@ import pytest
 
 import antherjax as aj
 from antherjax.cli import main
+from antherjax.fit.diagnostics import LEVERAGE_WARN
 
 L0 = 2000.0
 CASES = ("II", "III")
@@ -124,6 +125,33 @@ def test_misclicks_come_out_as_if_they_were_not_there(lily, wall_150):
     d = robust.to_dict()
     assert d["outliers"] == list(idx) and d["adequate"] is True and d["loss"] == "cauchy"
     json.dumps(d)
+
+
+def test_an_isolated_point_that_fixes_the_fit_is_named(lily, wall_150):
+    good, _, _ = wall_150
+    clean = aj.fit_outline(good, L0, lily, cases=CASES)
+    assert clean.diagnostics["leverage_max"] < LEVERAGE_WARN
+    assert not any("fixes a direction" in w for w in clean.warnings)
+    # The first 50 points and the tip: the tip is then far from its neighbour (793 µm against
+    # a median spacing of 28 µm), as on the demo walls, and alone sets the wall's length.
+    # Moved by 150 µm it moves the fit instead of showing as an outlier (measured: 1.5026 ±
+    # 0.0036 before, 1.6723 ± 0.0085 after, for a true 1.50, no outliers, adequate).
+    lone = np.concatenate([good.xy[:50], good.xy[-1:]])
+    moved = lone.copy()
+    moved[-1] += [100.0, -110.0]
+    fits = []
+    for pts in (lone, moved):
+        res = aj.fit_outline(aj.Outline(pts), L0, lily, cases=CASES)
+        fits.append(res)
+        note = [w for w in res.warnings if "fixes a direction" in w]
+        assert len(note) == 1 and note[0].startswith(f"point {len(pts) - 1} fixes"), note
+        assert res.diagnostics["leverage_max"] > LEVERAGE_WARN
+        assert res.adequate  # a warning, not a verdict: the point may be right
+        assert (len(pts) - 1) not in res.outliers
+        assert res.to_dict()["diagnostics"]["leverage_max"] == res.diagnostics["leverage_max"]
+    before, after = (f.values["lambda_plus"] for f in fits)
+    assert abs(before - 1.50) < 3 * fits[0].stderr["lambda_plus"]
+    assert abs(after - before) > 10 * fits[1].stderr["lambda_plus"]  # why the warning is needed
 
 
 def test_tip_to_base_wrong_units_and_point_clouds(lily, wall_150):

@@ -27,6 +27,16 @@ to the fitted wall and their foot points s ∈ [0, 1] on it:
   misfit.
 - **Outliers**: more than `OUTLIER_SHARE` of the points; with plain least squares
   (`robust=False`), any: they pull that fit.
+- **Leverage**: a point whose leverage h_i (the hat-matrix diagonal of the robust residuals'
+  Jacobian at the fit, [`leverage`][antherjax.fit.diagnostics.leverage]) exceeds
+  `LEVERAGE_WARN` fixes a direction of the fit almost alone: an error Δ in it shows in its
+  own residual as only (1 − h_i)Δ (to first order) and moves the fit by the rest, so the
+  outlier test may not see it. That is what an isolated point does (the demo walls' tip
+  point lies 730–880 µm from its neighbour, against a median spacing of 12–15 µm; moved by
+  150 µm, λ0⁺ came out 1.726 ± 0.006 for a true 1.6, and the outlier test named its
+  neighbours instead). A warning names such a point where it is also `GAP_WARN` times the
+  median spacing from its nearer neighbour (then tracing more points near it helps); it
+  leaves the fit adequate (the point may be right).
 - **Direction**: the foot points run from the tip to the base as the point index grows
   (Spearman correlation < −0.5): the outline was traced tip → base. The fit itself does not
   depend on the order of the points (point-to-curve distances; the starts try both orders), so
@@ -37,7 +47,8 @@ to the fitted wall and their foot points s ∈ [0, 1] on it:
 
 `adequate` is true when the fit converged and none of the checks that question the model
 (misfit against noise, smoothness, length, runs, outlier share) fired; the direction, the
-outliers found and a partial closed wall are reported as warnings that leave it true.
+outliers found, a lone point that fixes the fit and a partial closed wall are reported as
+warnings that leave it true.
 """
 
 from __future__ import annotations
@@ -65,6 +76,14 @@ RUNS_Z = 3.0
 OUTLIER_SHARE = 0.2
 #: Robust scale from the median absolute distance.
 MAD = 1.4826
+#: Leverage above which a point fixes a direction of the fit almost alone; it is named where
+#: it is also `GAP_WARN` times the outline's median spacing from its nearer neighbour. Why
+#: both: leverage is a first-order measure. The closed demo wall's first point has 0.947 at
+#: the usual spacing, yet moved by 150 µm it was caught as an outlier, λ0⁺ unmoved; its
+#: isolated tip point (0.969) was not, and λ0⁺ moved by 20 error bars. Evenly clicked
+#: synthetic walls (60 points, whole or from s = 0.25) have none above 0.65.
+LEVERAGE_WARN = 0.9
+GAP_WARN = 5.0
 # How a robust point fit treats the points it names as outliers; the posterior, which leaves
 # them out of its likelihood, says so instead.
 DOWN_WEIGHTED = "; mis-clicks? they are down-weighted by the robust loss"
@@ -149,6 +168,27 @@ def wall_length_between(x, y, L0_um, s0, s1) -> float:
     return float(np.interp(s1, s, cum) - np.interp(s0, s, cum))
 
 
+def leverage(jac) -> np.ndarray:
+    r"""Each row's leverage $h_i = [J (J^\top J)^{+} J^\top]_{ii}$ for the Jacobian `jac`
+    (rows, p) of the residuals in the fit's coordinates, by SVD (the columns' numerical span;
+    0 ≤ h_i ≤ 1, Σ h_i = the rank). With a robust loss, pass the Jacobian of its residuals r̃:
+    a point it down-weights then has a small leverage. $1 - h_i$ is how much of an error in
+    point i its own residual shows (∂r_i/∂y_i for least squares)."""
+    jac = np.asarray(jac, dtype=float)
+    if jac.size == 0 or not np.all(np.isfinite(jac)):
+        return np.zeros(jac.shape[0])
+    u, sv, _ = np.linalg.svd(jac, full_matrices=False)
+    keep = sv > 1e-10 * (sv[0] if sv.size else 0.0)
+    return np.sum(u[:, keep] ** 2, axis=1)
+
+
+def gap_um(xy, i: int) -> float:
+    """Distance (µm) from point `i` of the outline to its nearer neighbour in the traced order."""
+    xy = np.asarray(xy, dtype=float)
+    near = [j for j in (i - 1, i + 1) if 0 <= j < len(xy)]
+    return float(min(np.hypot(*(xy[j] - xy[i])) for j in near)) if near else math.nan
+
+
 class Diagnostics(NamedTuple):
     """What the checks found (µm where a length)."""
 
@@ -160,20 +200,23 @@ class Diagnostics(NamedTuple):
     reversed: bool  # traced tip → base
     adequate: bool
     warnings: tuple  # sentences
+    leverage_max: float = math.nan  # the largest point's leverage (nan: not computed)
 
     def to_dict(self) -> dict:
         return {"noise_um": self.noise_um, "scale_um": self.scale_um,
                 "length_ratio": self.length_ratio, "runs_z": self.runs_z,
-                "reversed": self.reversed}
+                "reversed": self.reversed,
+                "leverage_max": None if math.isnan(self.leverage_max) else self.leverage_max}
 
 
 def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | None = None,
-             L0_free: bool = False, robust: bool = True) -> Diagnostics:
+             L0_free: bool = False, robust: bool = True, lev=None) -> Diagnostics:
     """Run the checks of the module docstring on a fitted outline: `xy` (n, 2) its points
     (µm), `d`, `foot` their distances (µm) and foot points, (`x`, `y`) the fitted wall (model
     frame), `L0_um` the wall length used; `L0_given` its start when it was fitted; `robust`
     whether the fit's loss down-weights outliers (with plain least squares they pull the fit,
-    so any outlier makes it inadequate)."""
+    so any outlier makes it inadequate); `lev` the points' leverage
+    ([`leverage`][antherjax.fit.diagnostics.leverage]), or None to skip that check."""
     xy, d, foot = np.asarray(xy, float), np.asarray(d, float), np.asarray(foot, float)
     n = len(xy)
     noise = outline_noise(xy)
@@ -232,10 +275,25 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
         warnings.append("the outline runs from the tip to the base (the convention is base to "
                         "tip); it was fitted the right way round (the order of the points does "
                         "not change the fit)")
+    lev_max = math.nan
+    if lev is not None and len(lev) >= n:
+        lev = np.asarray(lev[:n], dtype=float)
+        lev_max = float(np.max(lev)) if n else math.nan
+        spacing = float(np.median(np.hypot(*np.diff(xy, axis=0).T))) if n > 1 else math.nan
+        lone = [i for i in np.flatnonzero(lev > LEVERAGE_WARN)
+                if gap_um(xy, int(i)) > GAP_WARN * spacing]
+        for i in lone[:3]:
+            h = float(lev[i])
+            warnings.append(
+                f"point {int(i)} fixes a direction of the fit almost alone (leverage {h:.3f}): "
+                f"an error there shows as only {1 - h:.1%} of itself in its residual and moves "
+                f"the fit by the rest, so the outlier test may not see it; it lies "
+                f"{gap_um(xy, int(i)):.3g} um from its nearer neighbour (median spacing "
+                f"{spacing:.3g} um): check it, or trace more points near it")
     if L0_free and L0_given is not None and not 0.5 < L0_um / L0_given < 2.0:
         warnings.append(f"the fitted L0 ({L0_um:.4g} um) is far from its start ({L0_given:.4g} "
                         "um): check the start value and the units")
     if not converged:
         bad.append("the fit did not converge")
     return Diagnostics(noise, scale, tuple(int(i) for i in outl), ratio, z_runs, bool(rev),
-                       not bad, tuple(bad + warnings))
+                       not bad, tuple(bad + warnings), lev_max)

@@ -276,7 +276,8 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     for name, v in zip(fmap.names, fmap.natural(z_fit)):
         if not priors[name].low < float(v) < priors[name].high:
             raise ParameterError(f"the point fit {name} = {float(v):.4g} lies outside its prior "
-                                 f"{priors[name].low:g}:{priors[name].high:g}")
+                                 f"{priors[name].low:g}:{priors[name].high:g}; "
+                                 f"{widen_prior(name, float(v), priors[name])}")
     n = int(keep.sum())
     dof = max(n - fmap.size - 3, 1)
     if weights == "uniform":
@@ -309,6 +310,21 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     target = Target(jnp.asarray(p_fit), anchor, data, jnp.asarray(offset), jnp.asarray(width))
     theta0 = from_z(z_fit, offset, width, fmap.size)
     return Setup(target, theta0, fast, exact, float(noise_um))
+
+
+def widen_prior(name: str, value: float, prior: Prior) -> str:
+    """The advice for a point fit outside its prior: a range that holds it with a 10 % margin
+    (on the log scale for a log-uniform prior), in both spellings. Whether so wide a range is
+    physical is the user's call: the defaults are Table 1's ranges."""
+    lo, hi = prior.low, prior.high
+    if prior.kind == "log-uniform":
+        lo, hi = min(lo, value / 1.1), max(hi, value * 1.1)
+    else:
+        pad = 0.1 * max(abs(value), hi - lo)
+        lo, hi = (min(lo, value - pad), hi) if value <= lo else (lo, max(hi, value + pad))
+    text = f"{name}={lo:.3g}:{hi:.3g}"
+    return (f"a range that holds it: prior='{text}' (--prior {text}), if that is physical; "
+            f"or check the point fit")
 
 
 def inadequacy(fit) -> str:

@@ -52,7 +52,7 @@ from .casefit import (
     make_setup, misfits, rescaled,
 )
 from .curve import CaseState
-from .diagnostics import diagnose, outline_noise
+from .diagnostics import diagnose, leverage, outline_noise
 from .geometry import from_model_frame, rotate
 from .library import best_starts, build_library
 from .lm import LMSettings, converged, run_lm
@@ -152,7 +152,8 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
                    "fitted parameters")
     data_um = outline_points(outline)
     diag = diagnose(data_um, run.d[:n], run.foot[:n], cx, cy, L0_fit, converged=bool(ok),
-                    L0_given=setup.L0_um, L0_free=free.has_length, robust=loss != "linear")
+                    L0_given=setup.L0_um, L0_free=free.has_length, robust=loss != "linear",
+                    lev=leverage(run.jac[:n]))
     return FitResult(
         names=free.names,
         values=dict(zip(free.names, vals)),
