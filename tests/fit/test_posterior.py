@@ -196,6 +196,46 @@ def test_the_curled_walls_ridge_mixes(lily):
     assert lam.max() > 1.95 and lam.min() < 1.8  # both ends of the ridge are reached
 
 
+def test_a_nearly_singular_laplace_precision_is_damped_and_others_are_kept():
+    from antherjax.fit.posterior import LAPLACE_COND, LAPLACE_DAMP, regularized_cov
+
+    rng = np.random.default_rng(4)
+    q, _ = np.linalg.qr(rng.standard_normal((5, 5)))
+    good = (q * [0.3, 5e3, 1e5, 3e6, 3e7]) @ q.T  # the closed demo wall's spectrum
+    assert np.allclose(regularized_cov(good), np.linalg.inv(good), rtol=1e-9)
+    near = (q * [5e-5, 0.5, 1.5e5, 8e6, 3.5e7]) @ q.T  # the evenly clicked open wall's
+    cov = regularized_cov(near)
+    damped = near + LAPLACE_DAMP * np.diag(np.diag(near))
+    assert np.allclose(cov, np.linalg.inv(damped), rtol=1e-9)
+    assert np.linalg.eigvalsh(cov).max() < 1e-3 * np.linalg.eigvalsh(np.linalg.inv(near)).max()
+    singular = (q * [0.0, 0.5, 1.5e5, 8e6, 3.5e7]) @ q.T  # a direction no point sees
+    assert np.all(np.isfinite(regularized_cov(singular)))
+    assert np.linalg.cond(good) < LAPLACE_COND < np.linalg.cond(near)
+    assert regularized_cov(-good) is None and regularized_cov(np.full((5, 5), np.nan)) is None
+
+
+@pytest.mark.slow
+def test_an_evenly_clicked_open_wall_is_sampled(lily, lily_transitions):
+    # The open demo wall clicked evenly (data/make_demo.py --even): a circular arc, which
+    # slides along its circle at second order only, so its Gauss–Newton precision was nearly
+    # singular (condition number 6.4e11) and the whitening broke: λ0⁺ pinned at its prior
+    # bound with sd 4e-6, R-hat 20, step sizes 0.002. Damped (regularized_cov): R-hat 1.000.
+    out, _ = aj.synthetic_outline(lily, 1.25, L0, n=60, noise_um=3.0, rotation=-0.3,
+                                  translation_um=(400.0, 900.0), seed=12,
+                                  transitions=lily_transitions)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=300,
+                                   chains=2, seed=1)
+    assert post.case == "III"
+    for name in post.names:
+        assert post.summary[name]["rhat"] < 1.05, (name, post.summary[name])
+    assert min(post.step_size) > 0.01
+    # Only Φ(λ0⁺ − λ0⁻)/(1 + β) is determined: the draws run along the whole ridge.
+    lam = post.samples["lambda_plus"]
+    assert lam.std() > 0.1 and lam.min() < 1.3 and lam.max() > 1.9
+
+
 @pytest.mark.slow
 def test_a_wall_just_closed_is_sampled_across_the_opening(lily, lily_transitions):
     # A case II wall 0.005 in λ0⁺ above the opening (contact force 0.04): part of its
@@ -278,20 +318,6 @@ def test_a_refused_start_names_why_the_point_fit_is_not_adequate(synthetic, lily
     assert "lambda_plus = 3 lies outside its prior 0.5:2" in msg and "\n" not in msg
     assert "prior='lambda_plus=0.5:3.3' (--prior lambda_plus=0.5:3.3)" in msg
     assert msg.endswith(f"the point fit is not adequate: {units}")
-
-
-def test_the_advice_for_a_fit_outside_its_prior_holds_it():
-    from antherjax.fit.free import FreeMap
-    from antherjax.fit.posterior import widen_prior
-    from antherjax.fit.priors import Prior, parse_priors
-
-    assert "lambda_plus=0.5:2.35" in widen_prior("lambda_plus", 2.133, Prior("log-uniform", 0.5, 2.0))
-    assert "phi=0.409:50" in widen_prior("phi", 0.45, Prior("log-uniform", 0.5, 50.0))
-    # uniform: padded by a tenth of the prior's width (or of the value, if larger)
-    assert "x0=0.02:0.6" in widen_prior("x0", 0.07, Prior("uniform", 0.1, 0.6))
-    assert "kappa0=-10:12" in widen_prior("kappa0", 10.0, Prior("uniform", -10.0, 10.0))
-    parsed = parse_priors(FreeMap.of(("lambda_plus",)), "lambda_plus=0.5:2.35")  # the advice parses
-    assert parsed["lambda_plus"].high == 2.35
 
 
 @pytest.mark.slow

@@ -3,7 +3,7 @@
 import math
 
 from antherjax.fit.free import FreeMap
-from antherjax.fit.priors import DEFAULT_PRIORS, Prior, parse_priors
+from antherjax.fit.priors import DEFAULT_PRIORS, Prior, parse_priors, widen_prior
 
 
 def test_priors_default_and_override():
@@ -19,3 +19,14 @@ def test_priors_default_and_override():
     # Every fittable name has a documented default inside the physical range.
     for name, (kind, lo, hi) in DEFAULT_PRIORS.items():
         assert lo < hi and (kind == "uniform" or lo > 0), name
+
+
+def test_the_advice_for_a_fit_outside_its_prior_holds_it():
+    advice = widen_prior("lambda_plus", 2.133, Prior("log-uniform", 0.5, 2.0))
+    assert "prior='lambda_plus=0.5:2.35' (--prior lambda_plus=0.5:2.35)" in advice
+    assert "phi=0.409:50" in widen_prior("phi", 0.45, Prior("log-uniform", 0.5, 50.0))
+    # uniform: padded by a tenth of the prior's width (or of the value, if larger)
+    assert "x0=0.02:0.6" in widen_prior("x0", 0.07, Prior("uniform", 0.1, 0.6))
+    assert "kappa0=-10:12" in widen_prior("kappa0", 10.0, Prior("uniform", -10.0, 10.0))
+    parsed = parse_priors(FreeMap.of(("lambda_plus",)), "lambda_plus=0.5:2.35")  # the advice parses
+    assert parsed["lambda_plus"].high == 2.35

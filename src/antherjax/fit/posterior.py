@@ -69,7 +69,7 @@ from .likelihood import (
     value_and_grad_batch, wall_error,
 )
 from .outline import Outline, validate_points
-from .priors import Prior, parse_priors, prior_map
+from .priors import Prior, parse_priors, prior_map, widen_prior
 from .ridge import make_frame, positions, prior_edges, ridge_anchors, solver_edges
 
 #: Points of the exact (adaptive) wall that fixes σ and checks the fixed-grid one (its chords
@@ -233,15 +233,44 @@ def fit_position(res, free: FreeMap, p, xy_centre, L0_um):
     return np.concatenate([free.start(p), [rot], t])
 
 
+#: A Gauss–Newton precision whose condition number exceeds this is damped (`LAPLACE_DAMP`).
+LAPLACE_COND = 1e9
+#: The damping: `LAPLACE_DAMP` times the precision's own diagonal is added to it.
+LAPLACE_DAMP = 1e-6
+
+
 def laplace_cov(theta, target, free, spec):
     """Laplace covariance of the position at `theta` (Gauss–Newton precision, see
-    [`antherjax.fit.likelihood.gauss_newton_precision`][]), or `None` where it is not
-    positive definite. It starts the dense mass matrix of the adaptation."""
-    prec = np.asarray(gauss_newton_precision(jnp.asarray(theta), target, free, spec))
+    [`antherjax.fit.likelihood.gauss_newton_precision`][]; [`regularized_cov`][antherjax.fit.posterior.regularized_cov]),
+    or `None` where it is not positive definite. It starts the dense mass matrix of the
+    adaptation."""
+    return regularized_cov(np.asarray(gauss_newton_precision(jnp.asarray(theta), target, free,
+                                                             spec)))
+
+
+def regularized_cov(prec):
+    r"""The inverse of the precision `prec`, damped where it is nearly singular:
+    $P + \epsilon\,\mathrm{diag}(P)$ (ε = `LAPLACE_DAMP`, as Levenberg–Marquardt's step) where
+    its condition number exceeds `LAPLACE_COND` (or it is singular); `None` where it is not
+    finite, or not positive definite even so.
+
+    Why: Gauss–Newton sees only first-order changes of the distances, and sliding an evenly
+    traced circular arc along its circle changes them at second order only (at its ends). On
+    the open demo wall evenly clicked (`python data/make_demo.py --even DIR`) that direction's
+    precision was 5.4×10⁻⁵ against 3.5×10⁷ (a condition number of 6.4×10¹¹, against at
+    most 1.7×10⁸ on the demo walls and their evenly clicked copies), so the whitening gave it
+    a unit of about 100 rad of rotation, the log density fell to −10⁷ one unit away, and the
+    chains' step sizes collapsed to 0.001–0.002: λ0⁺ pinned at its prior bound with sd 4×10⁻⁶,
+    R-hat 20, 840 leapfrog steps a draw, 52 s. Damped, the same run took 5–10 s with R-hat
+    1.000 and ESS 164–268. The other walls' precisions are left as they are."""
+    prec = np.asarray(prec, dtype=float)
     if not np.all(np.isfinite(prec)):
         return None
-    w, v = np.linalg.eigh(0.5 * (prec + prec.T))
-    if w[0] <= 1e-12 * w[-1]:
+    prec = 0.5 * (prec + prec.T)
+    w, v = np.linalg.eigh(prec)
+    if w[0] * LAPLACE_COND < w[-1]:  # also a singular or slightly indefinite one
+        w, v = np.linalg.eigh(prec + LAPLACE_DAMP * np.diag(np.diag(prec)))
+    if not w[0] > 0.0:
         return None
     return (v / w) @ v.T
 
@@ -310,21 +339,6 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     target = Target(jnp.asarray(p_fit), anchor, data, jnp.asarray(offset), jnp.asarray(width))
     theta0 = from_z(z_fit, offset, width, fmap.size)
     return Setup(target, theta0, fast, exact, float(noise_um))
-
-
-def widen_prior(name: str, value: float, prior: Prior) -> str:
-    """The advice for a point fit outside its prior: a range that holds it with a 10 % margin
-    (on the log scale for a log-uniform prior), in both spellings. Whether so wide a range is
-    physical is the user's call: the defaults are Table 1's ranges."""
-    lo, hi = prior.low, prior.high
-    if prior.kind == "log-uniform":
-        lo, hi = min(lo, value / 1.1), max(hi, value * 1.1)
-    else:
-        pad = 0.1 * max(abs(value), hi - lo)
-        lo, hi = (min(lo, value - pad), hi) if value <= lo else (lo, max(hi, value + pad))
-    text = f"{name}={lo:.3g}:{hi:.3g}"
-    return (f"a range that holds it: prior='{text}' (--prior {text}), if that is physical; "
-            f"or check the point fit")
 
 
 def inadequacy(fit) -> str:

@@ -95,3 +95,19 @@ def prior_map(free: FreeMap, priors: dict):
         off.append(lo)
         wid.append(hi - lo)
     return np.array(off), np.array(wid)
+
+
+def widen_prior(name: str, value: float, prior: Prior) -> str:
+    """The advice for a point fit outside its prior: a range that holds it with a margin (a
+    factor 1.1 for a log-uniform prior; for a uniform one a tenth of its width, or of the value
+    where that is larger), in both spellings (`prior=` and `--prior`). Whether so wide a range
+    is physical is the user's call: the defaults are Table 1's ranges."""
+    lo, hi = prior.low, prior.high
+    if prior.kind == "log-uniform":
+        lo, hi = min(lo, value / 1.1), max(hi, value * 1.1)
+    else:
+        pad = 0.1 * max(abs(value), hi - lo)
+        lo, hi = (min(lo, value - pad), hi) if value <= lo else (lo, max(hi, value + pad))
+    text = f"{name}={lo:.3g}:{hi:.3g}"
+    return (f"a range that holds it: prior='{text}' (--prior {text}), if that is physical; "
+            f"or check the point fit")
