@@ -241,9 +241,9 @@ LAPLACE_DAMP = 1e-6
 
 def laplace_cov(theta, target, free, spec):
     """Laplace covariance of the position at `theta` (Gauss–Newton precision, see
-    [`antherjax.fit.likelihood.gauss_newton_precision`][]; [`regularized_cov`][antherjax.fit.posterior.regularized_cov]),
-    or `None` where it is not positive definite. It starts the dense mass matrix of the
-    adaptation."""
+    [`antherjax.fit.likelihood.gauss_newton_precision`][], damped where it is nearly
+    singular: [`regularized_cov`][antherjax.fit.posterior.regularized_cov]), or `None` where
+    it is not positive definite. It starts the dense mass matrix of the adaptation."""
     return regularized_cov(np.asarray(gauss_newton_precision(jnp.asarray(theta), target, free,
                                                              spec)))
 
@@ -261,7 +261,7 @@ def regularized_cov(prec):
     most 1.7×10⁸ on the demo walls and their evenly clicked copies), so the whitening gave it
     a unit of about 100 rad of rotation, the log density fell to −10⁷ one unit away, and the
     chains' step sizes collapsed to 0.001–0.002: λ0⁺ pinned at its prior bound with sd 4×10⁻⁶,
-    R-hat 20, 840 leapfrog steps a draw, 52 s. Damped, the same run took 5–10 s with R-hat
+    R-hat 20, 840 leapfrog steps a draw, 52 s. Damped, the same run took 4.7–9.6 s with R-hat
     1.000 and ESS 164–268. The other walls' precisions are left as they are."""
     prec = np.asarray(prec, dtype=float)
     if not np.all(np.isfinite(prec)):
