@@ -174,6 +174,14 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
     assert narrow.priors["phi"].low == pytest.approx(0.98 * fit.values["phi"])
 
 
+def ridge_posterior(out, lily, draws, seed):
+    """2 chains of (λ0⁺, Φ), the warnings (checked by other tests) silenced."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=draws,
+                                   chains=2, seed=seed)
+
+
 @pytest.mark.slow
 def test_the_curled_walls_ridge_mixes(lily):
     # The curled demo wall's λ0⁺–Φ ridge runs from λ0⁺ ≈ 1.75 to the prior bound 2, narrow
@@ -184,10 +192,7 @@ def test_the_curled_walls_ridge_mixes(lily):
 
     root = pathlib.Path(__file__).resolve().parents[2]
     out = aj.read_outline(root / "data/demo/lily_curled_case_i.csv")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=500,
-                                   chains=2, seed=0)
+    post = ridge_posterior(out, lily, draws=500, seed=0)
     assert post.case == "I"
     for name in post.names:
         s = post.summary[name]
@@ -223,10 +228,7 @@ def test_an_evenly_clicked_open_wall_is_sampled(lily, lily_transitions):
     out, _ = aj.synthetic_outline(lily, 1.25, L0, n=60, noise_um=3.0, rotation=-0.3,
                                   translation_um=(400.0, 900.0), seed=12,
                                   transitions=lily_transitions)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=300,
-                                   chains=2, seed=1)
+    post = ridge_posterior(out, lily, draws=300, seed=1)
     assert post.case == "III"
     for name in post.names:
         assert post.summary[name]["rhat"] < 1.05, (name, post.summary[name])
