@@ -348,6 +348,13 @@ def test_cli_posterior_json(tmp_path, capsys):
     assert plot.stat().st_size > 10_000
     assert any(w.startswith("point fit: the outline runs from the tip to the base")
                for w in data["warnings"])
+    # An ESS warning for exactly the parameters whose ESS is low, each with its advice.
+    from antherjax.fit.posterior import ESS_WARN, MORE_DRAWS
+
+    ess_notes = {w.split()[4]: w for w in data["warnings"]
+                 if w.startswith("effective sample size of ")}
+    assert set(ess_notes) == {n for n, q in data["params"].items() if q["ess"] < ESS_WARN}
+    assert all(w.endswith(MORE_DRAWS) for w in ess_notes.values())
 
 
 @pytest.mark.slow

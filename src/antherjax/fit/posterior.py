@@ -75,6 +75,10 @@ from .ridge import make_frame, positions, prior_edges, ridge_anchors, solver_edg
 #: Points of the exact (adaptive) wall that fixes σ and checks the fixed-grid one (its chords
 #: are then ~0.003 µm from the curve on a 2 mm wall; the fit's 161 points are ~0.05 µm).
 EXACT_POINTS = 641
+#: What the R-hat and ESS warnings advise. A longer warm-up, because on the partial demo
+#: wall 600 steps gave ESS 87–131 against 40–63 with the default 300, in 1.2–1.6× the time
+#: (docs/fitting.md, "Re-measured 2026-12-20 (7)").
+MORE_DRAWS = "run more draws (draws=, --draws) or a longer warm-up (warmup=, --warmup)"
 #: Warn when R-hat exceeds this or the bulk ESS falls below `ESS_WARN`.
 RHAT_WARN = 1.05
 ESS_WARN = 100.0
@@ -539,10 +543,10 @@ def sample_posterior(
         s, pr = summary[nm], priors[nm]
         if s["rhat"] > RHAT_WARN:
             notes.append(f"R-hat of {nm} is {s['rhat']:.3f} > {RHAT_WARN}: the chains disagree; "
-                         "run more draws")
+                         f"{MORE_DRAWS}")
         if s["ess"] < ESS_WARN:
             notes.append(f"effective sample size of {nm} is {s['ess']:.0f} < {ESS_WARN:.0f}: "
-                         "its mean and quantiles are uncertain; run more draws (draws=, --draws)")
+                         f"its mean and quantiles are uncertain; {MORE_DRAWS}")
         span = (math.log(pr.high / pr.low) if pr.kind == "log-uniform" else pr.high - pr.low)
         pos_lo = math.log(s["q05"] / pr.low) if pr.kind == "log-uniform" else s["q05"] - pr.low
         pos_hi = math.log(pr.high / s["q95"]) if pr.kind == "log-uniform" else pr.high - s["q95"]
