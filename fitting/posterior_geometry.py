@@ -45,6 +45,7 @@ import antherjax as aj
 from antherjax.fit.free import FreeMap
 from antherjax.fit.likelihood import distances_um, from_z, to_z
 from antherjax.fit.chains import whitened
+from antherjax.fit.diagnostics import leverage
 from antherjax.fit.posterior import laplace_cov, posterior_setup
 from antherjax.fit.priors import parse_priors
 from antherjax.fit.ridge import (make_frame, position, prior_position, ridge_log_curvature,
@@ -74,6 +75,7 @@ def main():
     to_phi = jax.jit(jax.vmap(lambda t: shear(t, (m0, side), s.target, fmap)))
     print(f"{os.path.basename(args.file)}: case {fit.case}, point fit lambda_plus "
           f"{fit.values['lambda_plus']:.4f}, phi {fit.values['phi']:.3f}")
+    stiff_kernels = None
     for seed in (int(v) for v in args.seeds.split(",")):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -108,24 +110,38 @@ def main():
         print(f"  lowest draw: lambda_plus {lam[low]:.4f}, phi {phi[low]:.2f} (prior "
               f"{prior.low:g}:{prior.high:g}); 0.005 further down the ridge: {text}")
         if args.stiffness:
-            stiffness(theta, s, fmap)
+            stiff_kernels = stiff_kernels or stiffness_kernels(s, fmap)
+            stiffness(theta, s, stiff_kernels)
 
 
-def stiffness(theta, s, fmap, n_draws=200, h=1e-4):
-    """Print the Hessian's largest eigenvalue in the chains' coordinates whitened by the draws'
-    covariance there, the leverage of the outline's end points and the last point's share of
-    the stiffest direction (module docstring)."""
+def stiffness_kernels(s, fmap):
+    """The chains' frame at the point fit and three jitted maps over draws, built once for all
+    seeds: θ → η (the inverse of `antherjax.fit.ridge.position`), the whitened log density's
+    gradient in η, and the Jacobian of the points' distances (µm) in η."""
     k = fmap.size
     frame = make_frame(s.theta0, laplace_cov(s.theta0, s.target, fmap, s.fast), s.target, fmap)
 
-    def to_eta(t):  # the inverse of antherjax.fit.ridge.position
+    def to_eta(t):
         phi = slide(shear(t, frame, s.target, fmap), frame.pivot, k)
         return jnp.linalg.solve(frame.chol, phi - frame.phi0)
 
-    eta_all = np.asarray(jax.jit(jax.vmap(to_eta))(jnp.asarray(theta)))
+    def dist(e):
+        z = to_z(position(e, frame, s.target, fmap), s.target, k)
+        return distances_um(z, fmap, s.target.p_base, s.target.anchor, s.target.data, s.fast)[0]
+
+    return (jax.jit(jax.vmap(to_eta)),
+            jax.jit(jax.vmap(jax.grad(whitened(s.target, fmap, s.fast, frame)))),
+            jax.jit(jax.vmap(jax.jacfwd(dist))))
+
+
+def stiffness(theta, s, kernels, n_draws=200, h=1e-4):
+    """Print the Hessian's largest eigenvalue in the chains' coordinates whitened by the draws'
+    covariance there, the leverage of the outline's end points and which point leads the
+    stiffest direction (module docstring); `kernels` from `stiffness_kernels`."""
+    to_eta, grad, jac_dist = kernels
+    eta_all = np.asarray(to_eta(jnp.asarray(theta)))
     eta = eta_all[np.linspace(0, len(theta) - 1, n_draws).astype(int)]
     chol = np.linalg.cholesky(np.cov(eta_all.T))  # the draws' own metric in η
-    grad = jax.jit(jax.vmap(jax.grad(whitened(s.target, fmap, s.fast, frame))))
     cols = []
     for j in range(eta.shape[1]):
         step = h * chol[:, j]
@@ -135,14 +151,9 @@ def stiffness(theta, s, fmap, n_draws=200, h=1e-4):
     vals, vecs = np.linalg.eigh(0.5 * (hess + np.swapaxes(hess, 1, 2)))
     top = vals[:, -1]
 
-    def dist(e):
-        z = to_z(position(e, frame, s.target, fmap), s.target, k)
-        return distances_um(z, fmap, s.target.p_base, s.target.anchor, s.target.data, s.fast)[0]
-
-    jac = np.asarray(jax.jit(jax.vmap(jax.jacfwd(dist)))(jnp.asarray(eta)))  # (m, points, d)
+    jac = np.asarray(jac_dist(jnp.asarray(eta)))  # (m, points, d)
     w = np.asarray(s.target.data.weights)
-    info = np.einsum("mni,n,mnj->mij", jac, w, jac)
-    lev = np.einsum("mni,mij,mnj->mn", jac, np.linalg.inv(info), jac) * w
+    lev = np.stack([leverage(np.sqrt(w)[:, None] * j) for j in jac])
     stiff = top >= np.quantile(top, 0.9)
     along = np.einsum("mni,ij,mj->mn", jac, chol, vecs[:, :, -1]) ** 2 * w
     share = along[stiff] / along[stiff].sum(1, keepdims=True)

@@ -182,11 +182,12 @@ def leverage(jac) -> np.ndarray:
     return np.sum(u[:, keep] ** 2, axis=1)
 
 
-def gap_um(xy, i: int) -> float:
-    """Distance (µm) from point `i` of the outline to its nearer neighbour in the traced order."""
-    xy = np.asarray(xy, dtype=float)
-    near = [j for j in (i - 1, i + 1) if 0 <= j < len(xy)]
-    return float(min(np.hypot(*(xy[j] - xy[i])) for j in near)) if near else math.nan
+def neighbour_gaps(xy) -> np.ndarray:
+    """Each point's distance (µm) to its nearer neighbour in the traced order (nan for a lone
+    point)."""
+    step = np.hypot(*np.diff(np.asarray(xy, dtype=float), axis=0).T)
+    pad = np.full(1, np.nan)
+    return np.fmin(np.concatenate([pad, step]), np.concatenate([step, pad]))
 
 
 class Diagnostics(NamedTuple):
@@ -279,16 +280,16 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
     if lev is not None and len(lev) >= n:
         lev = np.asarray(lev[:n], dtype=float)
         lev_max = float(np.max(lev)) if n else math.nan
+        gaps = neighbour_gaps(xy)
         spacing = float(np.median(np.hypot(*np.diff(xy, axis=0).T))) if n > 1 else math.nan
-        lone = [i for i in np.flatnonzero(lev > LEVERAGE_WARN)
-                if gap_um(xy, int(i)) > GAP_WARN * spacing]
+        lone = np.flatnonzero((lev > LEVERAGE_WARN) & (gaps > GAP_WARN * spacing))
         for i in lone[:3]:
             h = float(lev[i])
             warnings.append(
                 f"point {int(i)} fixes a direction of the fit almost alone (leverage {h:.3f}): "
                 f"an error there shows as only {1 - h:.1%} of itself in its residual and moves "
                 f"the fit by the rest, so the outlier test may not see it; it lies "
-                f"{gap_um(xy, int(i)):.3g} um from its nearer neighbour (median spacing "
+                f"{gaps[i]:.3g} um from its nearer neighbour (median spacing "
                 f"{spacing:.3g} um): check it, or trace more points near it")
     if L0_free and L0_given is not None and not 0.5 < L0_um / L0_given < 2.0:
         warnings.append(f"the fitted L0 ({L0_um:.4g} um) is far from its start ({L0_given:.4g} "
