@@ -139,3 +139,35 @@ def test_case_ii_opens_to_the_free_arc_where_its_contact_force_turns_negative(
 
         assert across(1e-5) < 0.2 * across(1e-4), spec
     assert float(ll_batch(jnp.asarray(z_at(below)), s.target, fmap, shut)[0]) == -np.inf
+
+
+@pytest.mark.parametrize("move", [0.0, -0.25])
+def test_the_chord_steps_reach_the_plain_newton_root(setup, move):
+    # Newton's later steps reuse the last Jacobian (chord steps, CHORD_BELOW): they must land
+    # on the root that plain Newton, iterated to rounding from the same guess, finds; and the
+    # wall built on it must be the same to rounding.
+    import jax.numpy as jnp
+
+    from antherjax.fit.likelihood import (_value_and_jac_u, nearest_anchor, newton_root,
+                                          small_solve, to_z)
+    from antherjax.fit.ridge import along_ridge
+
+    s = setup
+    if s.exact.case == 3:
+        pytest.skip("case III is a closed form: no Newton solve")
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    theta = along_ridge(s.theta0, s.target, fmap, move)
+    p, _, _ = fmap.unpack(to_z(theta, s.target, fmap.size), s.target.p_base)
+    p_a, u_a, sens = nearest_anchor(s.target.anchor, p)
+    guess = u_a + sens @ (p - p_a)
+    static = (s.fast.case, s.fast.formulation, s.fast.n_steps, s.fast.numerics)
+    u, path, delta = newton_root(static, guess, p)
+    assert float(delta) < s.fast.numerics.newton_tol
+    ref = guess
+    for _ in range(12):  # plain Newton, a fresh Jacobian every step
+        (r, ref_path), (jr, _) = _value_and_jac_u(ref, p, static)
+        ref = ref - small_solve(jr, r)
+    (r, ref_path), _ = _value_and_jac_u(ref, p, static)
+    assert float(jnp.max(jnp.abs(r))) < 1e-12
+    np.testing.assert_allclose(np.asarray(u), np.asarray(ref), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(np.asarray(path), np.asarray(ref_path), rtol=0, atol=1e-11)

@@ -56,6 +56,18 @@ FAST_NUMERICS = Numerics(newton_tol=1e-6, max_newton=12)
 #: (0.1–0.15 on the curled wall), inside the posterior's reach: the log density fell to −∞
 #: there, truncating the posterior and counting as divergences.
 NEWTON_STOP = 1e-5
+#: Newton's later steps are chord steps (the Jacobian ∂_u R of the last fresh evaluation,
+#: the residual alone at the new iterate) while the last step was below `CHORD_BELOW` and at
+#: most `CHORD_RATE` of the one before: there a chord step contracts the error by ≈ C·|Δu|
+#: (≤ 1e-2), and it costs a primal pass (≈ 3 µs on this CPU) instead of a pass with the
+#: Jacobian's tangents (≈ 25–40 µs). From the anchors' first-order guess (error ≈ 1e-3) the
+#: solve is one Newton step and one chord step, then the final evaluation: the posterior's
+#: log-density gradient on the curled demo wall fell from 0.22–0.38 to 0.16–0.30 ms, with
+#: values within 5e-12 and gradients within 2e-8 (relative) of plain Newton at 600 draws
+#: (measured 2026-12-21). A step that contracts less than `CHORD_RATE` takes a fresh Jacobian
+#: again, so the loop never stalls on a stale one (near a fold, far from the anchor).
+CHORD_BELOW = 1e-2
+CHORD_RATE = 0.1
 #: Segments of the free tail of a case I wall (s_c → 1; a circular arc, exact in closed form).
 TAIL_SEGMENTS = 8
 #: RK4 steps unrolled per loop iteration (XLA fuses an unrolled stretch into few kernels).
@@ -126,19 +138,30 @@ def _value_and_jac_u(u, p, static):
 
 def _newton_solve(static, u0, p):
     """Newton steps from `u0` until one is below `NEWTON_STOP` (at most `max_newton`; a NaN
-    step ends the loop too), then the last evaluation with its Jacobians in both u and p (one
-    pass): ((r, path), ((∂_u r, ∂_p r), (∂_u path, ∂_p path)), u)."""
+    step ends the loop too; chord steps once they are small and contracting, `CHORD_BELOW`),
+    then the last evaluation with its Jacobians in both u and p (one pass):
+    ((r, path), ((∂_u r, ∂_p r), (∂_u path, ∂_p path)), u)."""
     def more(carry):
-        _, size, k = carry
+        _, size, _, k, _ = carry
         return (size > NEWTON_STOP) & (k < static[-1].max_newton)
 
-    def step(carry):
-        u, _, k = carry
+    def fresh(u, _):
         (r, _), (jr, _) = _value_and_jac_u(u, p, static)
-        du = small_solve(jr, r)
-        return u - du, jnp.max(jnp.abs(du)), k + 1
+        return r, jr
 
-    u, _, _ = jax.lax.while_loop(more, step, (u0, jnp.asarray(jnp.inf, u0.dtype), 0))
+    def chord(u, jr):
+        return shoot_path(u, p, static)[0], jr
+
+    def step(carry):
+        u, size, before, k, jr = carry
+        stale = (size > CHORD_BELOW) | (size > CHORD_RATE * before)
+        r, jr = jax.lax.cond(stale, fresh, chord, u, jr)
+        du = small_solve(jr, r)
+        return u - du, jnp.max(jnp.abs(du)), size, k + 1, jr
+
+    inf = jnp.asarray(jnp.inf, u0.dtype)
+    u, _, _, _, _ = jax.lax.while_loop(
+        more, step, (u0, inf, inf, 0, jnp.eye(u0.shape[0], dtype=u0.dtype)))
     jac, val = jax.jacfwd(lambda uu, pp: _twice(shoot_path(uu, pp, static)), argnums=(0, 1),
                           has_aux=True)(u, p)
     return val, jac, u
