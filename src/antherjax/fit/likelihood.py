@@ -14,8 +14,9 @@ cost 13 ms on this CPU (measured; mostly loop and gather overhead at these sizes
   Hamiltonian Monte Carlo needs;
 - Newton ([`newton_root`][antherjax.fit.likelihood.newton_root]) runs until its step is small
   from the first-order guess u_a + S(p − p_a) of the nearest anchor (the point fit's, and
-  exact equilibria along the λ0⁺–Φ ridge: [`nearest_anchor`][antherjax.fit.likelihood.nearest_anchor])
-  plus one first-order correction,
+  exact equilibria along the λ0⁺–Φ ridge: [`nearest_anchor`][antherjax.fit.likelihood.nearest_anchor]),
+  its later steps chord steps that reuse the last Jacobian (`CHORD_BELOW`), plus one
+  first-order correction,
   with closed-form 2×2/3×3 solves, and an implicit tangent (not a differentiated loop);
 - each point's distance is its exact projection onto the cubic Hermite curve through the RK4
   nodes ([`curve_distance`][antherjax.fit.likelihood.curve_distance]): smooth in the
@@ -62,9 +63,10 @@ NEWTON_STOP = 1e-5
 #: (≤ 1e-2), and it costs a primal pass (≈ 3 µs on this CPU) instead of a pass with the
 #: Jacobian's tangents (≈ 25–40 µs). From the anchors' first-order guess (error ≈ 1e-3) the
 #: solve is one Newton step and one chord step, then the final evaluation: the posterior's
-#: log-density gradient on the curled demo wall fell from 0.22–0.38 to 0.16–0.30 ms, with
-#: values within 5e-12 and gradients within 2e-8 (relative) of plain Newton at 600 draws
-#: (measured 2026-12-21). A step that contracts less than `CHORD_RATE` takes a fresh Jacobian
+#: log-density gradient is 1.35–1.49× faster on the curled demo wall (case I, three
+#: unknowns), 1.06–1.13× on the case II walls, with values within 5e-12 and gradients within
+#: 8e-7 (relative) of plain Newton at 600 draws (`benchmarks/bench_chord.py`, 2026-12-21).
+#: A step that contracts less than `CHORD_RATE` takes a fresh Jacobian
 #: again, so the loop never stalls on a stale one (near a fold, far from the anchor).
 CHORD_BELOW = 1e-2
 CHORD_RATE = 0.1
