@@ -148,8 +148,8 @@ def test_the_chord_steps_reach_the_plain_newton_root(setup, move):
     # wall built on it must be the same to rounding.
     import jax.numpy as jnp
 
-    from antherjax.fit.likelihood import (_value_and_jac_u, nearest_anchor, newton_root,
-                                          small_solve, to_z)
+    from antherjax.fit.likelihood import (nearest_anchor, newton_root, small_solve, to_z,
+                                          value_and_jac_u)
     from antherjax.fit.ridge import along_ridge
 
     s = setup
@@ -165,9 +165,9 @@ def test_the_chord_steps_reach_the_plain_newton_root(setup, move):
     assert float(delta) < s.fast.numerics.newton_tol
     ref = guess
     for _ in range(12):  # plain Newton, a fresh Jacobian every step
-        (r, ref_path), (jr, _) = _value_and_jac_u(ref, p, static)
+        (r, ref_path), (jr, _) = value_and_jac_u(ref, p, static)
         ref = ref - small_solve(jr, r)
-    (r, ref_path), _ = _value_and_jac_u(ref, p, static)
+    (r, ref_path), _ = value_and_jac_u(ref, p, static)
     assert float(jnp.max(jnp.abs(r))) < 1e-12
     np.testing.assert_allclose(np.asarray(u), np.asarray(ref), rtol=0, atol=1e-11)
     np.testing.assert_allclose(np.asarray(path), np.asarray(ref_path), rtol=0, atol=1e-11)

@@ -69,6 +69,8 @@ NEWTON_STOP = 1e-5
 #: A step that contracts less than `CHORD_RATE` takes a fresh Jacobian
 #: again, so the loop never stalls on a stale one (near a fold, far from the anchor).
 CHORD_BELOW = 1e-2
+#: The least contraction a chord step must show (its step over the one before) for the next
+#: step to be a chord step too; a slower one takes a fresh Jacobian.
 CHORD_RATE = 0.1
 #: Segments of the free tail of a case I wall (s_c → 1; a circular arc, exact in closed form).
 TAIL_SEGMENTS = 8
@@ -131,7 +133,7 @@ def _twice(out):
     return out, out
 
 
-def _value_and_jac_u(u, p, static):
+def value_and_jac_u(u, p, static):
     """(residual, path) of `shoot_path` and their Jacobians in u: one pass, len(u) tangents."""
     jac, val = jax.jacfwd(lambda uu: _twice(shoot_path(uu, p, static)),
                           has_aux=True)(u)
@@ -148,7 +150,7 @@ def _newton_solve(static, u0, p):
         return (size > NEWTON_STOP) & (k < static[-1].max_newton)
 
     def fresh(u, _):
-        (r, _), (jr, _) = _value_and_jac_u(u, p, static)
+        (r, _), (jr, _) = value_and_jac_u(u, p, static)
         return r, jr
 
     def chord(u, jr):

@@ -120,11 +120,26 @@ RIDGE_W = 30.0
 _TINY = 1e-300
 
 
-def ridge_ends(p, target: Target, free: FreeMap, m0, side) -> tuple:
+class RidgeEnds(NamedTuple):
+    """The ridge m = m₀ at one β and λ0⁻ ([`ridge_ends`][antherjax.fit.ridge.ridge_ends])."""
+
+    up: jax.Array  # Φ falls with λ0⁺ (side > 0)
+    lm: jax.Array  # λ0⁻
+    lam_lo: jax.Array  # λ0⁺'s prior bounds
+    lam_hi: jax.Array
+    d_min: jax.Array  # d = side·(λ0⁺ − λ0⁻) at Φ's upper prior bound
+    d_max: jax.Array  # ... and at its lower one
+    lam_a: jax.Array  # the λ0⁺ interval in which λ0⁺ and Φ are both inside their priors
+    lam_b: jax.Array
+    delta: jax.Array  # its length (at least 1e-12 λ0⁺'s upper bound)
+
+
+def ridge_ends(p, target: Target, free: FreeMap, m0, side) -> RidgeEnds:
     """What the ridge m = m₀ is at p's β and λ0⁻, whatever point of it (traceable): whether
     Φ falls with λ0⁺ (side > 0), λ0⁻, λ0⁺'s prior bounds, d = side·(λ0⁺ − λ0⁻) at Φ's upper
     and lower prior bounds, and the interval (λ_a, λ_b) of λ0⁺ in which both λ0⁺ and
-    Φ = e^{m₀}(1 + β)/d are inside their priors, with its length Δ."""
+    Φ = e^{m₀}(1 + β)/d are inside their priors, with its length Δ: a
+    [`RidgeEnds`][antherjax.fit.ridge.RidgeEnds]."""
     kl, kp = free.names.index("lambda_plus"), free.names.index("phi")
     lam_lo = jnp.exp(target.offset[kl])
     lam_hi = jnp.exp(target.offset[kl] + target.width[kl])
@@ -136,7 +151,7 @@ def ridge_ends(p, target: Target, free: FreeMap, m0, side) -> tuple:
     lam_a = jnp.maximum(lam_lo, jnp.where(up, lm + d_min, lm - d_max))
     lam_b = jnp.minimum(lam_hi, jnp.where(up, lm + d_max, lm - d_min))
     delta = jnp.maximum(lam_b - lam_a, 1e-12 * lam_hi)
-    return up, lm, lam_lo, lam_hi, d_min, d_max, lam_a, lam_b, delta
+    return RidgeEnds(up, lm, lam_lo, lam_hi, d_min, d_max, lam_a, lam_b, delta)
 
 
 def ridge_logits(w, ends):
