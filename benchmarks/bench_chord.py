@@ -23,7 +23,8 @@ import numpy as np
 
 import antherjax as aj
 import antherjax.fit.likelihood as lik
-from antherjax.fit.free import FreeMap
+from antherjax.fit.free import FreeMap, to_fit
+from antherjax.fit.likelihood import from_z
 from antherjax.fit.posterior import posterior_setup
 from antherjax.fit.priors import parse_priors
 
@@ -34,10 +35,10 @@ FREE = ("lambda_plus", "phi")
 def thetas_of(post, target, fmap):
     """The posterior's draws as the chains' unconstrained positions θ."""
     nat = np.stack([post.samples[n].ravel() for n in fmap.names], 1)
-    z_free = np.where(np.asarray(fmap.log), np.log(nat), nat)
-    q = (z_free - np.asarray(target.offset)) / np.asarray(target.width)
     place = post.placement.reshape(-1, post.placement.shape[-1])
-    return jnp.asarray(np.concatenate([np.log(q) - np.log1p(-q), place], 1))
+    z = np.concatenate([to_fit(nat, fmap.log), place], 1)
+    off, wid = np.asarray(target.offset), np.asarray(target.width)
+    return jnp.asarray(np.array([from_z(row, off, wid, fmap.size) for row in z]))
 
 
 def variant(chord_below, target, fmap, spec, theta0, steps, thetas):

@@ -131,7 +131,7 @@ def traced_length(xy, noise: float) -> float:
     noise = noise if math.isfinite(noise) else 0.0
     if len(xy) < 2:
         return 0.0
-    gap = float(np.median(np.hypot(*np.diff(xy, axis=0).T)))
+    gap = median_spacing(xy)
     stride = max(1, int(math.ceil(5.0 * noise / gap))) if gap > 0 else 1
     keep = np.unique(np.concatenate([np.arange(0, len(xy), stride), [len(xy) - 1]]))
     seg2 = np.sum(np.diff(xy[keep], axis=0) ** 2, axis=1)
@@ -180,6 +180,12 @@ def leverage(jac) -> np.ndarray:
     u, sv, _ = np.linalg.svd(jac, full_matrices=False)
     keep = sv > 1e-10 * (sv[0] if sv.size else 0.0)
     return np.sum(u[:, keep] ** 2, axis=1)
+
+
+def median_spacing(xy) -> float:
+    """The median distance (µm) between consecutive points (nan for fewer than two)."""
+    xy = np.asarray(xy, dtype=float)
+    return float(np.median(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else math.nan
 
 
 def neighbour_gaps(xy) -> np.ndarray:
@@ -281,7 +287,7 @@ def diagnose(xy, d, foot, x, y, L0_um, *, converged: bool, L0_given: float | Non
         lev = np.asarray(lev[:n], dtype=float)
         lev_max = float(np.max(lev)) if n else math.nan
         gaps = neighbour_gaps(xy)
-        spacing = float(np.median(np.hypot(*np.diff(xy, axis=0).T))) if n > 1 else math.nan
+        spacing = median_spacing(xy)
         lone = np.flatnonzero((lev > LEVERAGE_WARN) & (gaps > GAP_WARN * spacing))
         for i in lone[:3]:
             h = float(lev[i])
