@@ -307,7 +307,7 @@ def test_draws_the_exact_wall_excludes_are_flagged(synthetic, lily, monkeypatch)
 
 
 @pytest.mark.slow
-def test_a_refused_start_names_why_the_point_fit_is_not_adequate(synthetic, lily):
+def test_a_refused_start_names_why_and_widens_the_prior_only_for_an_adequate_fit(synthetic, lily):
     import dataclasses
 
     out, fit = synthetic
@@ -318,8 +318,15 @@ def test_a_refused_start_names_why_the_point_fit_is_not_adequate(synthetic, lily
         aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), fit=bad)
     msg = str(err.value)
     assert "lambda_plus = 3 lies outside its prior 0.5:2" in msg and "\n" not in msg
-    assert "prior='lambda_plus=0.5:3.3' (--prior lambda_plus=0.5:3.3)" in msg
     assert msg.endswith(f"the point fit is not adequate: {units}")
+    assert "prior=" not in msg  # no wider prior rescues a fit that misdescribes its outline
+    good = dataclasses.replace(bad, adequate=True, warnings=())
+    with pytest.raises(aj.ParameterError) as err:
+        aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), fit=good)
+    msg = str(err.value)
+    assert "lambda_plus = 3 lies outside its prior 0.5:2" in msg and "\n" not in msg
+    assert msg.endswith("prior='lambda_plus=0.5:3.3' (--prior lambda_plus=0.5:3.3), if that is "
+                        "physical; or check the point fit")
 
 
 @pytest.mark.slow

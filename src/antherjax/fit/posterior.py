@@ -308,9 +308,11 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     z_fit = fit_position(fit, fmap, p_fit, centre, float(L0_um))
     for name, v in zip(fmap.names, fmap.natural(z_fit)):
         if not priors[name].low < float(v) < priors[name].high:
+            # Widening the prior only helps a fit that describes its outline; for one that
+            # does not (wrong units, say) the caller appends why, and that is the advice.
+            advice = f"; {widen_prior(name, float(v), priors[name])}" if fit.adequate else ""
             raise ParameterError(f"the point fit {name} = {float(v):.4g} lies outside its prior "
-                                 f"{priors[name].low:g}:{priors[name].high:g}; "
-                                 f"{widen_prior(name, float(v), priors[name])}")
+                                 f"{priors[name].low:g}:{priors[name].high:g}{advice}")
     n = int(keep.sum())
     dof = max(n - fmap.size - 3, 1)
     if weights == "uniform":
