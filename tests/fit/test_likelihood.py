@@ -161,7 +161,7 @@ def test_the_chord_steps_reach_the_plain_newton_root(setup, move):
     p_a, u_a, sens = nearest_anchor(s.target.anchor, p)
     guess = u_a + sens @ (p - p_a)
     static = (s.fast.case, s.fast.formulation, s.fast.n_steps, s.fast.numerics)
-    u, path, delta = newton_root(static, guess, p)
+    u, path, delta = newton_root(static, None, guess, p)
     assert float(delta) < s.fast.numerics.newton_tol
     ref = guess
     for _ in range(12):  # plain Newton, a fresh Jacobian every step
@@ -171,3 +171,36 @@ def test_the_chord_steps_reach_the_plain_newton_root(setup, move):
     assert float(jnp.max(jnp.abs(r))) < 1e-12
     np.testing.assert_allclose(np.asarray(u), np.asarray(ref), rtol=0, atol=1e-11)
     np.testing.assert_allclose(np.asarray(path), np.asarray(ref_path), rtol=0, atol=1e-11)
+
+
+def test_the_tangent_along_the_free_entries_is_the_full_one(setup):
+    # FastWall.varies: the implicit tangent's last pass carries only the free entries of p.
+    # Along them the wall's and the unknowns' derivatives must be the full tangent's; the
+    # solve's unknowns do not move with the other entries (held fixed: the posterior moves
+    # only the free ones).
+    import jax
+    import jax.numpy as jnp
+
+    from antherjax.fit.likelihood import fast_wall, nearest_anchor, to_z
+
+    s = setup
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    assert s.fast.varies == fmap.packed and len(fmap.packed) == 2
+    p, _, _ = fmap.unpack(to_z(jnp.asarray(s.theta0), s.target, fmap.size), s.target.p_base)
+    anchor = nearest_anchor(s.target.anchor, p)
+
+    def wall(pp, spec):
+        w = fast_wall(pp, *anchor, spec)
+        return w.curve.nodes, w.u
+
+    (full_x, full_u), (part_x, part_u) = (
+        (np.asarray(a) for a in jax.jacfwd(wall)(p, spec))
+        for spec in (s.fast._replace(varies=None), s.fast))
+    free = list(fmap.packed)
+    fixed = [i for i in range(p.shape[0]) if i not in free]
+    assert np.max(np.abs(full_x[..., free])) > 1e-3
+    np.testing.assert_allclose(part_x[..., free], full_x[..., free], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(part_u[..., free], full_u[..., free], rtol=1e-12, atol=1e-14)
+    assert np.all(part_u[..., fixed] == 0.0)
+    if s.fast.case != 3:  # case III has no unknowns
+        assert np.max(np.abs(full_u[..., fixed])) > 1e-3

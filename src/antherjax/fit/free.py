@@ -98,6 +98,11 @@ class FreeMap:
         return len(self.names)
 
     @property
+    def packed(self) -> tuple:
+        """The packed-vector indices of the free entries (L0*, not a packed entry, left out)."""
+        return tuple(i for i in self.index if i != LENGTH_INDEX)
+
+    @property
     def has_length(self) -> bool:
         return LENGTH in self.names
 

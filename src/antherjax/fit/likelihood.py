@@ -86,6 +86,10 @@ class FastWall(NamedTuple):
     n_steps: int = 16
     numerics: Numerics = FAST_NUMERICS
     opens: bool = False  # case II opens to case III where its contact force is negative
+    #: The packed-vector entries the density varies (the free parameters'), or None for all:
+    #: the implicit tangent's last pass then carries len(u) + len(varies) tangents instead
+    #: of len(u) + N_PARAMS, and the other entries are held fixed (not differentiated).
+    varies: tuple | None = None
 
 
 def rk4_path(state0, p, force, scale, formulation, n_steps):
@@ -140,10 +144,11 @@ def value_and_jac_u(u, p, static):
     return val, jac
 
 
-def _newton_solve(static, u0, p):
+def _newton_solve(static, varies, u0, p):
     """Newton steps from `u0` until one is below `NEWTON_STOP` (at most `max_newton`; a NaN
     step ends the loop too; chord steps once they are small and contracting, `CHORD_BELOW`),
-    then the last evaluation with its Jacobians in both u and p (one pass):
+    then the last evaluation with its Jacobians in both u and p (one pass; in p only along
+    the entries `varies`, all where None):
     ((r, path), ((∂_u r, ∂_p r), (∂_u path, ∂_p path)), u)."""
     def more(carry):
         _, size, _, k, _ = carry
@@ -166,13 +171,31 @@ def _newton_solve(static, u0, p):
     inf = jnp.asarray(jnp.inf, u0.dtype)
     u, _, _, _, _ = jax.lax.while_loop(
         more, step, (u0, inf, inf, 0, jnp.eye(u0.shape[0], dtype=u0.dtype)))
-    jac, val = jax.jacfwd(lambda uu, pp: _twice(shoot_path(uu, pp, static)), argnums=(0, 1),
-                          has_aux=True)(u, p)
+    if varies is None:
+        def at(uu, pp):
+            return _twice(shoot_path(uu, pp, static))
+        dirs = p
+    else:
+        idx = np.asarray(varies, dtype=np.intp)
+
+        def at(uu, w):  # p moved along its entries `varies` only
+            return _twice(shoot_path(uu, p.at[idx].add(w), static))
+        dirs = jnp.zeros(len(varies), p.dtype)
+    jac, val = jax.jacfwd(at, argnums=(0, 1), has_aux=True)(u, dirs)
     return val, jac, u
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def newton_root(static, u0, p):
+def hold_fixed(p, varies):
+    """`p` with its entries outside `varies` (None: none) cut from differentiation: what
+    [`newton_root`][antherjax.fit.likelihood.newton_root] assumes of its `p` tangent."""
+    if varies is None:
+        return p
+    idx = np.asarray(varies, dtype=np.intp)
+    return jax.lax.stop_gradient(p).at[idx].set(p[idx])
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def newton_root(static, varies, u0, p):
     """The fixed-grid equilibrium from the guess `u0` (not differentiated): Newton steps until
     one is below `NEWTON_STOP` (a while loop: each chain runs in its own thread, so no chain
     waits for another's iterations), then one more Newton correction applied to first
@@ -183,8 +206,10 @@ def newton_root(static, u0, p):
     gradient here), linear in ṗ and so transposable. Its Jacobians are those of the last
     Newton evaluation, taken in the same pass as the correction (before it, at a distance
     |δ| ≲ 10⁻⁶ from the root, so the tangent's relative error is O(|δ|)): a separate pass at
-    the corrected root cost ≈ 10 % of every posterior gradient (measured)."""
-    val, jac, u = _newton_solve(static, jax.lax.stop_gradient(u0), p)
+    the corrected root cost ≈ 10 % of every posterior gradient (measured). With `varies`
+    (a tuple of packed-vector indices) the tangent is taken along those entries of ṗ alone:
+    pass a `p` whose other entries are [`hold_fixed`][antherjax.fit.likelihood.hold_fixed]."""
+    val, jac, u = _newton_solve(static, varies, jax.lax.stop_gradient(u0), p)
     return _corrected(val, jac, u)
 
 
@@ -196,11 +221,13 @@ def _corrected(val, jac, u):
 
 
 @newton_root.defjvp
-def _newton_root_jvp(static, primals, tangents):
+def _newton_root_jvp(static, varies, primals, tangents):
     u0, p = primals
     _, dp = tangents
-    val, jac, u = _newton_solve(static, jax.lax.stop_gradient(u0), p)
+    val, jac, u = _newton_solve(static, varies, jax.lax.stop_gradient(u0), p)
     out = _corrected(val, jac, u)
+    if varies is not None:
+        dp = dp[np.asarray(varies, dtype=np.intp)]
     (jr_u, jr_p), (jo_u, jo_p) = jac
     du = -small_solve(jr_u, jr_p @ dp)
     dpath = jnp.tensordot(jo_u, du, axes=1) + jnp.tensordot(jo_p, dp, axes=1)
@@ -293,7 +320,7 @@ def fast_wall(p, p_anchor, u_anchor, sens, spec: FastWall) -> WallOut:
         return WallOut(curve, jnp.zeros(3), ok, jnp.zeros((), bool))
     guess = u_anchor + sens @ (jax.lax.stop_gradient(p) - p_anchor)
     static = (case, spec.formulation, spec.n_steps, spec.numerics)
-    u, path, delta = newton_root(static, guess, p)
+    u, path, delta = newton_root(static, spec.varies, guess, hold_fixed(p, spec.varies))
     scale = u[2] if case == 1 else jnp.ones(())
     args = (p, u[1], jnp.zeros(()), scale)
     slope = jax.vmap(lambda y: rod.vector_field(0.0, y, args, spec.formulation))(path)

@@ -325,7 +325,7 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
         w = np.where(keep, w, 0.0)
     w = w * n / w.sum()
     exact = WallSpec(case, params.formulation, DEFAULT, EXACT_POINTS, opens=case == 2)
-    fast = FastWall(case, params.formulation, n_steps, opens=case == 2)
+    fast = FastWall(case, params.formulation, n_steps, opens=case == 2, varies=fmap.packed)
     sens = sensitivity(jnp.asarray(p_fit), jnp.asarray(u_fit), exact)
     offset, width = prior_map(fmap, priors)
     lam_prior, phi_prior = (priors.get(n, Prior("", 0.0, math.inf)) for n in ("lambda_plus", "phi"))
