@@ -204,3 +204,26 @@ def test_the_tangent_along_the_free_entries_is_the_full_one(setup):
     assert np.all(part_u[..., fixed] == 0.0)
     if s.fast.case != 3:  # case III has no unknowns
         assert np.max(np.abs(full_u[..., fixed])) > 1e-3
+
+
+def test_the_loop_jacobian_is_the_forward_mode_one_to_its_difference_error(setup):
+    # Newton's loop takes ∂_u R by forward differences (loop_jacobian); the implicit tangent
+    # keeps forward mode. The two must agree to the differences' truncation error, ~1e-7.
+    import jax.numpy as jnp
+
+    from antherjax.fit.likelihood import (loop_jacobian, nearest_anchor, to_z,
+                                          value_and_jac_u)
+
+    s = setup
+    if s.exact.case == 3:
+        pytest.skip("case III is a closed form: no Newton solve")
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    p, _, _ = fmap.unpack(to_z(jnp.asarray(s.theta0), s.target, fmap.size), s.target.p_base)
+    p_a, u_a, sens = nearest_anchor(s.target.anchor, p)
+    u = u_a + sens @ (p - p_a)
+    static = (s.fast.case, s.fast.formulation, s.fast.n_steps, s.fast.numerics)
+    r, jac = (np.asarray(a) for a in loop_jacobian(u, p, static))
+    (r_ref, _), (jac_ref, _) = value_and_jac_u(u, p, static)
+    np.testing.assert_array_equal(r, np.asarray(r_ref))
+    err = np.max(np.abs(jac - np.asarray(jac_ref))) / np.max(np.abs(np.asarray(jac_ref)))
+    assert 0 < err < 1e-6

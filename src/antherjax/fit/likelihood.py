@@ -15,9 +15,11 @@ cost 13 ms on this CPU (measured; mostly loop and gather overhead at these sizes
 - Newton ([`newton_root`][antherjax.fit.likelihood.newton_root]) runs until its step is small
   from the first-order guess u_a + S(p − p_a) of the nearest anchor (the point fit's, and
   exact equilibria along the λ0⁺–Φ ridge: [`nearest_anchor`][antherjax.fit.likelihood.nearest_anchor]),
-  its later steps chord steps that reuse the last Jacobian (`CHORD_BELOW`), plus one
-  first-order correction,
-  with closed-form 2×2/3×3 solves, and an implicit tangent (not a differentiated loop);
+  its Jacobian by forward differences ([`loop_jacobian`][antherjax.fit.likelihood.loop_jacobian])
+  and its later steps chord steps that reuse it (`CHORD_BELOW`), plus one first-order
+  correction, with closed-form 2×2/3×3 solves, and an implicit tangent (not a differentiated
+  loop) from one forward-mode pass along the unknowns and the free parameters alone
+  (`FastWall.varies`);
 - each point's distance is its exact projection onto the cubic Hermite curve through the RK4
   nodes ([`curve_distance`][antherjax.fit.likelihood.curve_distance]): smooth in the
   parameters (no polyline kinks), and only the foot's segment carries tangents.
@@ -61,7 +63,8 @@ NEWTON_STOP = 1e-5
 #: the residual alone at the new iterate) while the last step was below `CHORD_BELOW` and at
 #: most `CHORD_RATE` of the one before: there a chord step contracts the error by ≈ C·|Δu|
 #: (≤ 1e-2), and it costs a primal pass (≈ 3 µs on this CPU) instead of a pass with the
-#: Jacobian's tangents (≈ 25–40 µs). From the anchors' first-order guess (error ≈ 1e-3) the
+#: Jacobian's tangents (≈ 25–40 µs; since the loop's Jacobian is taken by differences,
+#: `loop_jacobian`, len(u) + 1 primal passes). From the anchors' first-order guess (error ≈ 1e-3) the
 #: solve is one Newton step and one chord step, then the final evaluation: the posterior's
 #: log-density gradient is 1.35–1.49× faster on the curled demo wall (case I, three
 #: unknowns), 1.06–1.13× on the case II walls, with values within 5e-12 and gradients within
@@ -144,6 +147,26 @@ def value_and_jac_u(u, p, static):
     return val, jac
 
 
+#: Relative step of the loop's difference Jacobian (`loop_jacobian`).
+FD_STEP = 1e-7
+
+
+def loop_jacobian(u, p, static):
+    """(R, ∂_u R) of the fixed-grid residual for Newton's loop, ∂_u R by forward differences
+    (steps `FD_STEP`·max(1, |uᵢ|), one primal pass each). Its relative error, ≈ 5e-8 on the
+    demo walls, only slows Newton's contraction to ≈ 1e-7 a step; the implicit tangent takes
+    the exact Jacobian from the final pass (forward mode). Why not forward mode here too: a
+    pass with len(u) tangents cost 28–45 µs on this CPU, len(u) + 1 primal passes 10–13 µs
+    (one pass ≈ 3 µs; batched under `vmap` instead, 10–22 µs)."""
+    h = FD_STEP * jnp.maximum(1.0, jnp.abs(u))
+    r0 = shoot_path(u, p, static)[0]
+    cols = []
+    for i in range(u.shape[0]):
+        ui = u.at[i].add(h[i])
+        cols.append((shoot_path(ui, p, static)[0] - r0) / (ui[i] - u[i]))  # the step as stored
+    return r0, jnp.stack(cols, 1)
+
+
 def _newton_solve(static, varies, u0, p):
     """Newton steps from `u0` until one is below `NEWTON_STOP` (at most `max_newton`; a NaN
     step ends the loop too; chord steps once they are small and contracting, `CHORD_BELOW`),
@@ -155,8 +178,7 @@ def _newton_solve(static, varies, u0, p):
         return (size > NEWTON_STOP) & (k < static[-1].max_newton)
 
     def fresh(u, _):
-        (r, _), (jr, _) = value_and_jac_u(u, p, static)
-        return r, jr
+        return loop_jacobian(u, p, static)
 
     def chord(u, jr):
         return shoot_path(u, p, static)[0], jr
