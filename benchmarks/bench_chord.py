@@ -1,13 +1,18 @@
-"""The posterior likelihood's chord steps against plain Newton (fit.likelihood.CHORD_BELOW):
+"""The posterior likelihood's Newton solve as shipped against the variants it replaced:
 prints measured times and agreement; not a timed test.
 
 For each outline (default: the closed-form-free demo walls, cases I and II), in one process:
 the point fit, a short posterior (300 draws a chain) for realistic positions, then the
 log-density value and gradient of one chain as the chains call it (inside one compiled
-`lax.scan` of 400 evaluations near the point fit), traced once with chord steps
-(`CHORD_BELOW` as shipped) and once with plain Newton (`CHORD_BELOW = 0`: a fresh Jacobian
-every step), the two alternated `--repeats` times (min and median ms); and the largest
-difference of the two log densities and gradients at the draws.
+`lax.scan` of 400 evaluations near the point fit), traced once as shipped and once per
+variant, all alternated `--repeats` times (min and median ms), with the largest difference
+of each variant's log densities and gradients from the shipped ones at the draws. Variants:
+
+- `plain Newton`: `CHORD_BELOW = 0`, a fresh Jacobian every step (no chord steps);
+- `forward-mode loop Jacobian`: the loop's ∂_u R by forward mode instead of
+  `loop_jacobian`'s differences;
+- `tangent along all entries`: `FastWall.varies = None`, the implicit tangent's last pass
+  along all packed entries instead of the free ones.
 
 Usage: python benchmarks/bench_chord.py [FILE ...] [--L0 2000] [--repeats 6]
 """
@@ -41,11 +46,28 @@ def thetas_of(post, target, fmap):
     return jnp.asarray(np.array([from_z(row, off, wid, fmap.size) for row in z]))
 
 
-def variant(chord_below, target, fmap, spec, theta0, steps, thetas):
-    """(values and gradients at `thetas`, compiled 400-call loop), both traced with
-    `chord_below` (a module constant read while tracing: every trace happens here)."""
-    saved = lik.CHORD_BELOW
-    lik.CHORD_BELOW = chord_below
+def forward_mode_jacobian(u, p, static):
+    (r, _), (jr, _) = lik.value_and_jac_u(u, p, static)
+    return r, jr
+
+
+#: name: (module attributes set while tracing, FastWall fields replaced)
+VARIANTS = {
+    "shipped": ({}, {}),
+    "plain Newton": ({"CHORD_BELOW": 0.0}, {}),
+    "forward-mode loop Jacobian": ({"loop_jacobian": forward_mode_jacobian}, {}),
+    "tangent along all entries": ({}, {"varies": None}),
+}
+
+
+def variant(name, target, fmap, spec, theta0, steps, thetas):
+    """(values and gradients at `thetas`, compiled 400-call loop) of variant `name`, traced
+    with its module attributes set (read while tracing: every trace happens here)."""
+    attrs, fields = VARIANTS[name]
+    saved = {k: getattr(lik, k) for k in attrs}
+    for k, v in attrs.items():
+        setattr(lik, k, v)
+    spec = spec._replace(**fields)
     try:
         vg = lik.make_log_density(target, fmap, spec)[1]
         batch = jax.jit(jax.vmap(vg))
@@ -60,7 +82,8 @@ def variant(chord_below, target, fmap, spec, theta0, steps, thetas):
         jax.block_until_ready(loop(theta0))
         values = [np.asarray(a) for a in batch(thetas)]
     finally:
-        lik.CHORD_BELOW = saved
+        for k, v in saved.items():
+            setattr(lik, k, v)
     return values, loop
 
 
@@ -87,24 +110,26 @@ def main():
         th = thetas_of(post, s.target, fmap)
         theta0 = jnp.asarray(s.theta0)
         steps = 1e-3 * jax.random.normal(jax.random.PRNGKey(0), (400, theta0.shape[0]))
-        runs = {"chord": variant(lik.CHORD_BELOW, s.target, fmap, s.fast, theta0, steps, th),
-                "plain Newton": variant(0.0, s.target, fmap, s.fast, theta0, steps, th)}
-        (v_c, g_c), (v_p, g_p) = (runs[k][0] for k in runs)
-        both = np.isfinite(v_c) & np.isfinite(v_p)
+        runs = {k: variant(k, s.target, fmap, s.fast, theta0, steps, th) for k in VARIANTS}
         times = {k: [] for k in runs}
         for _ in range(args.repeats):
             for k, (_, loop) in runs.items():
                 t = time.perf_counter()
                 jax.block_until_ready(loop(theta0))
                 times[k].append((time.perf_counter() - t) / len(steps) * 1e3)
-        txt = ", ".join(f"{k} min {min(v):.3f} median {np.median(v):.3f} ms"
-                        for k, v in times.items())
-        rel = np.max(np.abs(g_c[both] - g_p[both]) / (np.abs(g_p[both]) + 1e-8))
-        print(f"{os.path.basename(path)}: value and gradient in a compiled loop: {txt}; "
-              f"ratio of medians {np.median(times['plain Newton']) / np.median(times['chord']):.2f}; "
-              f"at {len(th)} draws finite {int(both.sum())} / {int(np.isfinite(v_p).sum())}, "
-              f"max |dlogp| {np.max(np.abs(v_c[both] - v_p[both])):.1e}, max relative dgrad "
-              f"{rel:.1e}", flush=True)
+        v_s, g_s = runs["shipped"][0]
+        ship = np.median(times["shipped"])
+        print(f"{os.path.basename(path)}: value and gradient in a compiled loop, shipped: min "
+              f"{min(times['shipped']):.3f} median {ship:.3f} ms", flush=True)
+        for k in list(runs)[1:]:
+            v, g = runs[k][0]
+            both = np.isfinite(v_s) & np.isfinite(v)
+            rel = np.max(np.abs(g_s[both] - g[both]) / (np.abs(g[both]) + 1e-8))
+            print(f"  {k}: min {min(times[k]):.3f} median {np.median(times[k]):.3f} ms, "
+                  f"its median / shipped {np.median(times[k]) / ship:.2f}; at {len(th)} draws "
+                  f"finite {int(both.sum())} / {int(np.isfinite(v).sum())}, max |dlogp| "
+                  f"{np.max(np.abs(v_s[both] - v[both])):.1e}, max relative dgrad {rel:.1e}",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -68,7 +68,8 @@ NEWTON_STOP = 1e-5
 #: solve is one Newton step and one chord step, then the final evaluation: the posterior's
 #: log-density gradient is 1.35–1.49× faster on the curled demo wall (case I, three
 #: unknowns), 1.06–1.13× on the case II walls, with values within 5e-12 and gradients within
-#: 8e-7 (relative) of plain Newton at 600 draws (`benchmarks/bench_chord.py`, 2026-12-21).
+#: 8e-7 (relative) of plain Newton at 600 draws (`benchmarks/bench_chord.py`, 2026-12-21);
+#: 1.02–1.05× since the loop's Jacobian is a difference one (a cheaper step to save).
 #: A step that contracts less than `CHORD_RATE` takes a fresh Jacobian
 #: again, so the loop never stalls on a stale one (near a fold, far from the anchor).
 CHORD_BELOW = 1e-2
