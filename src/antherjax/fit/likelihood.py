@@ -64,9 +64,9 @@ NEWTON_STOP = 1e-5
 #: most `CHORD_RATE` of the one before: there a chord step contracts the error by ≈ C·|Δu|
 #: (≤ 1e-2), and it costs a primal pass (≈ 3 µs on this CPU) instead of a pass with the
 #: Jacobian's tangents (≈ 25–40 µs; since the loop's Jacobian is taken by differences,
-#: `loop_jacobian`, len(u) + 1 primal passes). From the anchors' first-order guess (error ≈ 1e-3) the
-#: solve is one Newton step and one chord step, then the final evaluation: the posterior's
-#: log-density gradient is 1.35–1.49× faster on the curled demo wall (case I, three
+#: `loop_jacobian`, len(u) + 1 primal passes). From the anchors' first-order guess (error
+#: ≈ 1e-3) the solve is one Newton step and one chord step, then the final evaluation: the
+#: posterior's log-density gradient is 1.35–1.49× faster on the curled demo wall (case I, three
 #: unknowns), 1.06–1.13× on the case II walls, with values within 5e-12 and gradients within
 #: 8e-7 (relative) of plain Newton at 600 draws (`benchmarks/bench_chord.py`, 2026-12-21);
 #: 1.02–1.05× since the loop's Jacobian is a difference one (a cheaper step to save).
