@@ -174,6 +174,29 @@ def test_posterior_recovers_the_truth_and_mixes(synthetic, lily):
     assert narrow.priors["phi"].low == pytest.approx(0.98 * fit.values["phi"])
 
 
+@pytest.mark.slow
+def test_the_chunks_are_sized_to_the_draws_asked_for(synthetic, lily, monkeypatch):
+    # 130 draws in chunks of at most 50: three chunks of 44 (132 drawn, 130 kept), not three of
+    # 50 (150 drawn): the last chunk overruns by fewer draws than there are chunks.
+    from antherjax.fit import chains
+
+    out, fit = synthetic
+    sizes = []
+    real = chains.draw
+
+    def spy(*args):
+        sizes.append(args[-1])
+        return real(*args)
+
+    monkeypatch.setattr(chains, "draw", spy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = aj.sample_posterior(out, L0, lily, free=("lambda_plus", "phi"), draws=130,
+                                   chains=2, warmup=100, chunk=50, seed=0, fit=fit)
+    assert sorted(sizes) == [44] * 6
+    assert post.samples["phi"].shape == (2, 130)
+
+
 def ridge_posterior(out, lily, draws, seed):
     """2 chains of (λ0⁺, Φ), the warnings (checked by other tests) silenced."""
     with warnings.catch_warnings():

@@ -308,8 +308,7 @@ def posterior_setup(outline, L0_um: float, params: AntherParams, fit, fmap: Free
     z_fit = fit_position(fit, fmap, p_fit, centre, float(L0_um))
     for name, v in zip(fmap.names, fmap.natural(z_fit)):
         if not priors[name].low < float(v) < priors[name].high:
-            # Widening the prior only helps a fit that describes its outline; for one that
-            # does not (wrong units, say) the caller appends why, and that is the advice.
+            # A wider prior cannot help a fit that misdescribes its outline: the caller says why.
             advice = f"; {widen_prior(name, float(v), priors[name])}" if fit.adequate else ""
             raise ParameterError(f"the point fit {name} = {float(v):.4g} lies outside its prior "
                                  f"{priors[name].low:g}:{priors[name].high:g}{advice}")
@@ -413,8 +412,8 @@ def sample_posterior(
     - `weights`: `"uniform"` (default, independent noise per point) or `"arclength"`.
     - `n_steps`: RK4 steps of the fixed-grid wall; `check`: draws at which the exact
       likelihood is re-evaluated (`model_error`; 0 also skips the solver-edge check);
-      `chunk`: draws per compiled call (a progress bar on stderr between chunks when
-      `progress`).
+      `chunk`: at most this many draws per compiled call, in equal chunks (a progress bar
+      on stderr between chunks when `progress`).
     - `target_accept`: the mean acceptance rate the adaptation tunes the step size to (as
       Stan's adapt_delta; default 0.9, not Stan's 0.8): higher takes smaller steps, fewer
       divergent transitions and more time. At 0.9 the closed, curled and open demo walls
@@ -483,13 +482,14 @@ def sample_posterior(
     vs, _ = value_and_grad_batch(to_theta(jnp.asarray(etas)), target, fmap, fast)
     etas = np.where(np.isfinite(np.asarray(vs))[:, None], etas, 0.0)
     n_chunks = -(-draws // chunk)
+    chunk = -(-draws // n_chunks)  # equal chunks: 300 draws cost 2 x 150, not 2 x 250
     chunk_keys = np.stack([np.asarray(jax.random.split(k, chains))
                            for k in jax.random.split(k_draw, n_chunks)])
     bar = None
     if progress and n_chunks > 1:
         from tqdm import tqdm
 
-        bar = tqdm(total=n_chunks * min(chunk, draws) * chains, desc="posterior", unit="draw",
+        bar = tqdm(total=n_chunks * chunk * chains, desc="posterior", unit="draw",
                    leave=False)
     try:
         got = run_chains(np.asarray(jax.random.split(k_warm, chains)), chunk_keys,
