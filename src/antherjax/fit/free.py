@@ -138,7 +138,7 @@ class FreeMap:
         pos = [k for k, i in enumerate(self.index) if i != LENGTH_INDEX]
         if not pos:
             return xp.array(p, dtype=float)
-        idx = [self.index[k] for k in pos]
+        idx = list(self.packed)
         if xp is np:
             p = np.array(p, dtype=float)
             p[idx] = self.natural(np.asarray(z, dtype=float))[pos]

@@ -142,7 +142,9 @@ def _twice(out):
 
 
 def value_and_jac_u(u, p, static):
-    """(residual, path) of `shoot_path` and their Jacobians in u: one pass, len(u) tangents."""
+    """(residual, path) of `shoot_path` and their Jacobians in u: one pass, len(u) tangents.
+    The forward-mode reference that the loop's difference Jacobian (`loop_jacobian`) replaced
+    and is checked against (tests, `benchmarks/bench_chord.py`)."""
     jac, val = jax.jacfwd(lambda uu: _twice(shoot_path(uu, p, static)),
                           has_aux=True)(u)
     return val, jac
@@ -194,18 +196,18 @@ def _newton_solve(static, varies, u0, p):
     inf = jnp.asarray(jnp.inf, u0.dtype)
     u, _, _, _, _ = jax.lax.while_loop(
         more, step, (u0, inf, inf, 0, jnp.eye(u0.shape[0], dtype=u0.dtype)))
-    if varies is None:
-        def at(uu, pp):
-            return _twice(shoot_path(uu, pp, static))
-        dirs = p
-    else:
-        idx = np.asarray(varies, dtype=np.intp)
+    idx = entries(varies, p.shape[0])
 
-        def at(uu, w):  # p moved along its entries `varies` only
-            return _twice(shoot_path(uu, p.at[idx].add(w), static))
-        dirs = jnp.zeros(len(varies), p.dtype)
-    jac, val = jax.jacfwd(at, argnums=(0, 1), has_aux=True)(u, dirs)
+    def at(uu, w):  # p moved along its entries `idx` only
+        return _twice(shoot_path(uu, p.at[idx].add(w), static))
+
+    jac, val = jax.jacfwd(at, argnums=(0, 1), has_aux=True)(u, jnp.zeros(len(idx), p.dtype))
     return val, jac, u
+
+
+def entries(varies, n: int) -> np.ndarray:
+    """The packed-vector indices `varies` (`FastWall.varies`; None: all `n`)."""
+    return np.arange(n) if varies is None else np.asarray(varies, dtype=np.intp)
 
 
 def hold_fixed(p, varies):
@@ -213,7 +215,7 @@ def hold_fixed(p, varies):
     [`newton_root`][antherjax.fit.likelihood.newton_root] assumes of its `p` tangent."""
     if varies is None:
         return p
-    idx = np.asarray(varies, dtype=np.intp)
+    idx = entries(varies, p.shape[0])
     return jax.lax.stop_gradient(p).at[idx].set(p[idx])
 
 
@@ -249,8 +251,7 @@ def _newton_root_jvp(static, varies, primals, tangents):
     _, dp = tangents
     val, jac, u = _newton_solve(static, varies, jax.lax.stop_gradient(u0), p)
     out = _corrected(val, jac, u)
-    if varies is not None:
-        dp = dp[np.asarray(varies, dtype=np.intp)]
+    dp = dp[entries(varies, dp.shape[0])]
     (jr_u, jr_p), (jo_u, jo_p) = jac
     du = -small_solve(jr_u, jr_p @ dp)
     dpath = jnp.tensordot(jo_u, du, axes=1) + jnp.tensordot(jo_p, dp, axes=1)
