@@ -3,10 +3,13 @@
 Wild type, closed family cached, case II λ0⁺ values; best of repeated runs of each compiled
 program, the variants alternated in one process (the host drifts):
 
-- the case II Newton solve alone (what `case_of_vector` compiles), with plain Newton and with
-  the chord step (`ForwardNewton(chord=...)`), against the plain solve inside the traced
+- the case II Newton solve alone, with plain Newton, with the chord step
+  (`ForwardNewton(chord=...)`), and started with the chord iteration on the family's sample
+  Jacobians (what `case_of_vector` compiles for a concrete call: `family_jacobians`,
+  `newton.chord_solve`, Newton as its fallback), against the plain solve inside the traced
   program's `lax.switch` (case I branch present but not taken) and the whole traced program
-  (`equilibrium_of_vector`, admissibility checks included);
+  (`equilibrium_of_vector`, admissibility checks included); then the case I solve, Newton
+  with the chord step against the chord iteration from the family's Jacobians;
 - how close a cubic guess (4-point Lagrange in λ0⁺ through the stable case II samples) comes
   to the root, against the linear guess the solver uses;
 - in a dense sweep (`aj.equilibria`, steps of 0.01, case II 1.41–1.67 and case I 1.70–2.30),
@@ -29,13 +32,14 @@ import numpy as np
 import antherjax as aj
 from antherjax.analysis import equilibrium as E
 from antherjax.analysis.guesses import case_i_guess, stable_case_ii_guess, swept_guess
-from antherjax.analysis.family import closed_family
+from antherjax.analysis.family import closed_family, family_jacobians
 from antherjax.model import rod
 from antherjax.solvers import shooting
 from antherjax.solvers.implicit import implicit_root
 from antherjax.solvers.numerics import DEFAULT
 
 LAMS = np.linspace(1.41, 1.67, 12)
+LAMS_I = np.linspace(1.70, 2.30, 12)
 
 
 def _best(fn, args_list, number=20, repeat=3):
@@ -62,9 +66,12 @@ def main(argv=None):
                                          lambda: E._case_ii(p, b, static),
                                          lambda: E._case_iii(p, static)])
 
+    jacs = family_jacobians(params, DEFAULT, br)
     variants = {
         "case II solve alone, plain Newton": jax.jit(lambda p, b: E._case_ii(p, b, static)),
         "the same, chord step": jax.jit(lambda p, b: E._case_ii(p, b, static, chord=True)),
+        "the same, from the family's Jacobians": jax.jit(
+            lambda p, b: E._case_ii(p, b, static, True, None, jacs)),
         "plain Newton inside the lax.switch": jax.jit(switch),
         "traced program (switch + checks)": jax.jit(
             lambda p, b: E.equilibrium_of_vector(p, b, "thin", "dehydration", DEFAULT, False)),
@@ -76,7 +83,22 @@ def main(argv=None):
     print(f"device {jax.devices()[0]}; {len(LAMS)} case II λ0⁺, best per round, "
           f"{args.rounds} alternating rounds (ms)")
     for k, v in times.items():
-        print(f"  {k:36s} " + " ".join(f"{1e3 * t:.3f}" for t in v)
+        print(f"  {k:40s} " + " ".join(f"{1e3 * t:.3f}" for t in v)
+              + f"   min {1e3 * min(v):.3f}")
+    ps_i = [(jnp.asarray(params.to_vector(float(lam))), br) for lam in LAMS_I]
+    case_i = {
+        "case I solve, Newton with the chord step": jax.jit(
+            lambda p, b: E._case_i(p, b, static, chord=True)),
+        "the same, from the family's Jacobians": jax.jit(
+            lambda p, b: E._case_i(p, b, static, True, None, jacs)),
+    }
+    times = {k: [] for k in case_i}
+    for _ in range(args.rounds):
+        for k, f in case_i.items():
+            times[k].append(_best(f, ps_i, number=5))
+    print(f"  {len(LAMS_I)} case I λ0⁺ ({LAMS_I[0]:.2f}–{LAMS_I[-1]:.2f}):")
+    for k, v in times.items():
+        print(f"  {k:40s} " + " ".join(f"{1e3 * t:.3f}" for t in v)
               + f"   min {1e3 * min(v):.3f}")
 
     # Guesses: the solver's linear interpolation against a cubic through the same samples.

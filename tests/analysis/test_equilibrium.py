@@ -9,6 +9,7 @@ import pytest
 import antherjax as aj
 from helpers import reintegrate_bc
 from antherjax.model import rod
+from antherjax.solvers.newton import CHORD_RATE
 from antherjax.solvers.numerics import Numerics
 
 
@@ -130,16 +131,31 @@ def test_non_convergence_is_reported_never_returned(lily, lily_transitions):
 )
 def test_host_chosen_case_matches_the_traced_switch(lily, lily_transitions, lam, path, numerics):
     # A concrete call with known branches picks its case and result code on the host and
-    # compiles that case alone; a traced λ0⁺ takes the lax.switch program. Same answer.
+    # compiles that case alone; a traced λ0⁺ takes the lax.switch program. Same case and
+    # result. The host's solve starts with the chord iteration from the family's Jacobians,
+    # the traced one runs Newton: each stops within Newton's tolerance of the root (so they
+    # agree to twice it), the chord closer (held to a solve at newton_tol=1e-14). A starved
+    # solve fails the chord and runs the same single Newton step on both paths.
     host = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions,
                           numerics=numerics, throw=False)
     traced = jax.jit(lambda l: aj.equilibrium(lily, l, path=path, transitions=lily_transitions,
                                               numerics=numerics, throw=False))(lam)
     assert int(host.case_code) == int(traced.case_code)
     assert int(host.result) == int(traced.result)
-    for name in ("moment_base", "contact_force", "y_symmetry"):
-        a, b = float(getattr(host, name)), float(getattr(traced, name))
-        assert a == pytest.approx(b, rel=1e-12, abs=1e-14), name
+    names = ("moment_base", "contact_force", "y_symmetry")
+    if not host.converged:
+        for name in names:
+            a, b = float(getattr(host, name)), float(getattr(traced, name))
+            assert a == pytest.approx(b, rel=1e-12, abs=1e-14), name
+        return
+    tight = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions,
+                           numerics=numerics._replace(newton_tol=1e-14))
+    for name in names:
+        a, b, ref = (float(getattr(e, name)) for e in (host, traced, tight))
+        tol = numerics.newton_tol * (1 + abs(ref))
+        assert abs(a - b) < 2 * tol, name
+        if name != "y_symmetry":  # an unknown: the chord's last step leaves ≤ rate × step
+            assert abs(a - ref) < CHORD_RATE / (1 - CHORD_RATE) * tol, name
 
 
 def test_no_recompilation_across_parameter_values(lily, lily_transitions):

@@ -8,6 +8,7 @@ import pytest
 import antherjax as aj
 from antherjax.analysis import family
 from antherjax.model.params import is_concrete
+from antherjax.solvers.newton import CHORD_RATE
 
 
 @pytest.mark.parametrize("path", ["dehydration", "rehydration"])
@@ -78,4 +79,42 @@ def test_concrete_parameters_inside_a_jit_over_lambda_cache_a_concrete_family(li
     (branches,) = family._families.values()
     assert is_concrete(branches.fold)
     eqs = aj.equilibria(lily, lams)
-    np.testing.assert_allclose(np.asarray(eqs.contact_force), np.asarray(traced), rtol=1e-12)
+    # The concrete sweep runs the chord iteration from the family's Jacobians, the traced one
+    # Newton: each stops within Newton's tolerance of the root, the chord much closer (its
+    # last step's error is ≈ rate × step), so both are held to a solve at newton_tol=1e-14.
+    tight = jax.jit(lambda lam: aj.equilibria(lily, lam, numerics=aj.Numerics(newton_tol=1e-14),
+                                              throw=False).contact_force)(lams)
+    tol = aj.Numerics().newton_tol * (1 + np.abs(np.asarray(tight)))
+    assert np.all(np.abs(np.asarray(traced) - np.asarray(tight)) < tol)
+    chord = CHORD_RATE / (1 - CHORD_RATE)  # the chord's last step leaves ≤ rate × step
+    assert np.all(np.abs(np.asarray(eqs.contact_force) - np.asarray(tight)) < chord * tol)
+
+
+def test_the_samples_jacobians_are_the_shooting_jacobians_and_computed_once(lily):
+    """The chord's Jacobians (`family_jacobians`) against central differences of the shooting
+    residual at the samples (default numerics; they are taken at the guess numerics, good to
+    ~1e-6, far inside the ~1e-3 the chord needs), cached per family object."""
+    from antherjax.solvers import shooting
+
+    family.clear_cache()
+    numerics = aj.Numerics()
+    branches = family.closed_family(lily, numerics, force=True)
+    jacs = family.family_jacobians(lily, numerics, branches)
+    assert family.family_jacobians(lily, numerics, branches) is jacs
+    static = (lily.formulation, numerics)
+    rows = [(shooting.case_ii, np.asarray(branches.case_ii[3, :2]),
+             float(branches.case_ii[3, 2]), np.asarray(jacs.case_ii[3])),
+            (shooting.case_i, np.array([*np.asarray(branches.case_i[5, :2]),
+                                        float(branches.contact[5])]),
+             float(branches.case_i[5, 2]), np.asarray(jacs.case_i[5]))]
+    for fn, u, lam, jac in rows:
+        p = jnp.asarray(lily.to_vector(lam))
+        h = 1e-6
+        fd = np.stack([(np.asarray(fn(jnp.asarray(u + h * e), p, static)[0])
+                        - np.asarray(fn(jnp.asarray(u - h * e), p, static)[0])) / (2 * h)
+                       for e in np.eye(u.size)], axis=1)
+        assert np.max(np.abs(jac - fd)) < 1e-4 * np.max(np.abs(fd))
+    # Another family object (e.g. located again after clear_cache) gets its own Jacobians.
+    family.clear_cache()
+    again = family.closed_family(lily, numerics, force=True)
+    assert family.family_jacobians(lily, numerics, again) is not jacs

@@ -60,3 +60,28 @@ def test_swept_guess_extrapolates_a_dense_sweep_and_keeps_the_family_guess_other
     assert bool(branches.has_fold)
     lam = float(branches.fold[2]) - 1e-4
     unchanged(lam, lam - np.array([0.03, 0.02, 0.01]))  # beside the fold
+
+
+def test_the_chords_jacobian_is_a_samples_at_its_lambda_and_nan_beside_the_fold(lily):
+    """Interpolated like the guesses: at a sample's λ0⁺ its own Jacobian, between two samples
+    between theirs; beside the fold (between the last stable sample and the fold, where the
+    Jacobian is singular and the unstable root near) NaN, so that Newton solves there."""
+    from antherjax.analysis.family import closed_family, family_jacobians
+    from antherjax.analysis.guesses import case_i_jacobian, stable_case_ii_jacobian
+    from antherjax.solvers.numerics import DEFAULT
+
+    branches = closed_family(lily, DEFAULT, force=True)
+    jacs = family_jacobians(lily, DEFAULT, branches)
+    ii = np.asarray(jacs.case_ii)
+    lam2, lam3 = float(branches.case_ii[2, 2]), float(branches.case_ii[3, 2])
+    np.testing.assert_allclose(np.asarray(stable_case_ii_jacobian(branches, jacs, lam2)), ii[2],
+                               rtol=1e-12)
+    mid = np.asarray(stable_case_ii_jacobian(branches, jacs, 0.5 * (lam2 + lam3)))
+    np.testing.assert_allclose(mid, 0.5 * (ii[2] + ii[3]), rtol=1e-12)
+    assert bool(branches.has_fold)
+    last = int(branches.fold_index) - 1  # the sample at fold_index may be past the fold
+    beside = 0.5 * (float(branches.case_ii[last, 2]) + float(branches.fold[2]))
+    assert np.all(np.isnan(np.asarray(stable_case_ii_jacobian(branches, jacs, beside))))
+    lam_i = float(branches.case_i[4, 2])
+    np.testing.assert_allclose(np.asarray(case_i_jacobian(branches, jacs, lam_i)),
+                               np.asarray(jacs.case_i[4]), rtol=1e-12)

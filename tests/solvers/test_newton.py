@@ -7,7 +7,7 @@ import optimistix as optx
 import pytest
 
 from antherjax.solvers import newton, shooting
-from antherjax.solvers.numerics import DEFAULT
+from antherjax.solvers.numerics import DEFAULT, Numerics
 
 STATIC = ("thin", DEFAULT)
 
@@ -56,3 +56,50 @@ def test_chord_under_vmap_gives_each_lane_its_root(lily):
     u_c = jax.jit(jax.vmap(lambda q: _solve(u0, q, True)[0]))(ps)
     u_n = jax.jit(jax.vmap(lambda q: _solve(u0, q, False)[0]))(ps)
     np.testing.assert_allclose(np.asarray(u_c), np.asarray(u_n), rtol=1e-12, atol=1e-13)
+
+
+def _chord(u0, p, jac, fn=shooting.case_ii):
+    return jax.jit(lambda u, q, j: newton.chord_solve(lambda uu, a: fn(uu, a, STATIC), u, q, j,
+                                                      tol=DEFAULT.newton_tol))(u0, p, jac)
+
+
+def _root(lam, lily, tol=1e-14):
+    p = jnp.asarray(lily.to_vector(lam))
+    static = ("thin", Numerics(newton_tol=tol))
+    sol = newton.newton_solve(lambda u, a: shooting.case_ii(u, a, static), jnp.asarray(
+        (-1.2, 1.4)), p, tol=tol, max_steps=DEFAULT.max_newton)
+    return p, sol.value
+
+
+def test_the_chord_from_a_neighbours_jacobian_reaches_the_root_beyond_newtons_tolerance(lily):
+    """The Jacobian of the root at λ0⁺ = 1.55 starts the solve at 1.6 from a guess 1e-2 off:
+    the chord converges to the root Newton finds at 1e-14, closer than the Newton tolerance,
+    and returns that iterate's own residual and aux."""
+    p_near, u_near = _root(1.55, lily)
+    jac = jax.jacfwd(lambda u: shooting.case_ii(u, p_near, STATIC)[0])(u_near)
+    p, u_star = _root(1.6, lily)
+    u, r, aux, ok = _chord(u_star + jnp.array([1e-2, -1e-2]), p, jac)
+    assert bool(ok)
+    # The last step was below tol (1 + |u|) and the next would shrink it by the rate (at most
+    # CHORD_RATE): the error of the iterate returned is at most rate / (1 - rate) of that.
+    bound = newton.CHORD_RATE / (1 - newton.CHORD_RATE) * DEFAULT.newton_tol
+    assert np.all(np.abs(np.asarray(u - u_star)) < bound * (1 + np.abs(np.asarray(u_star))))
+    # Its residual and aux are its own.
+    res, end = shooting.case_ii(u, p, STATIC)
+    np.testing.assert_array_equal(np.asarray(r), np.asarray(res))
+    np.testing.assert_array_equal(np.asarray(aux), np.asarray(end))
+    assert float(jnp.max(jnp.abs(r))) < DEFAULT.newton_tol
+
+
+def test_a_chord_that_would_crawl_gives_up_and_a_nan_jacobian_integrates_nothing(lily):
+    p, u_star = _root(1.6, lily)
+    jac = jax.jacfwd(lambda u: shooting.case_ii(u, p, STATIC)[0])(u_star)
+    u0 = u_star + jnp.array([1e-3, -1e-3])
+    # J0 = J/0.6 contracts by 0.4 a step: slower than CHORD_RATE, so it gives up (Newton's turn).
+    assert newton.CHORD_RATE < 0.4
+    assert not bool(_chord(u0, p, jac / 0.6)[3])
+    # The exact Jacobian at the root contracts quadratically fast: accepted.
+    assert bool(_chord(u0, p, jac)[3])
+    u, r, aux, ok = _chord(u0, p, jnp.full((2, 2), jnp.nan))
+    assert not bool(ok)
+    assert np.array_equal(np.asarray(u), np.asarray(u0)) and np.all(np.isinf(np.asarray(r)))

@@ -37,7 +37,7 @@ from .branches import locate, select_case
 from .equilibrium import (
     RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, host_result,
 )
-from .family import closed_family
+from .family import closed_family, family_jacobians
 from .guesses import swept_guess
 
 
@@ -103,8 +103,8 @@ def _solve_many(p, lams, branches, formulation, path, numerics):
     return jax.lax.map(one, lams)
 
 
-@program("equilibria-case", static_argnums=(4, 5, 6))
-def _solve_many_case(p, lams, real, branches, formulation, numerics, case):
+@program("equilibria-case", static_argnums=(5, 6, 7))
+def _solve_many_case(p, lams, real, branches, jacobians, formulation, numerics, case):
     if case == 3:  # closed forms: nothing to carry from one λ0⁺ to the next
         def arc(lam):
             return case_of_vector(p.at[rod.LAMBDA_PLUS].set(lam), branches, formulation,
@@ -115,7 +115,7 @@ def _solve_many_case(p, lams, real, branches, formulation, numerics, case):
         hist_lam, hist_u, count = carry
         guess = swept_guess(branches, case, lam, hist_lam, hist_u, count)
         fields, conv = case_of_vector(p.at[rod.LAMBDA_PLUS].set(lam), branches, formulation,
-                                      numerics, case, guess)
+                                      numerics, case, guess, jacobians)
         u = jnp.stack([fields["moment_base"], fields["contact_force"],
                        fields["contact_s"]])[: hist_u.shape[1]]
         # A failed solve restarts the history: the next three start from the family's guess.
@@ -148,6 +148,7 @@ def _solve_by_case(params, lams, branches, path, numerics):
     """The fields of concrete equilibria at the NumPy array `lams`, one map per case present."""
     p = AntherParams.to_vector(params, 0.0)
     cases = np.asarray(select_case(branches, lams, path, xp=np))
+    jacobians = family_jacobians(params, numerics, branches) if np.any(cases != 3) else None
     fields, conv = {}, np.zeros(lams.shape)
     for case in (1, 2, 3):
         idx = np.flatnonzero(cases == case)
@@ -156,8 +157,8 @@ def _solve_by_case(params, lams, branches, path, numerics):
         # Each distinct λ0⁺ once, in increasing order, so that each solve starts from the
         # quadratic through the three before it (`swept_guess`).
         distinct, where = np.unique(lams[idx], return_inverse=True)
-        out, ok = _solve_many_case(p, *_padded(distinct), branches, params.formulation,
-                                   numerics, case)
+        out, ok = _solve_many_case(p, *_padded(distinct), branches, jacobians,
+                                   params.formulation, numerics, case)
         for k, v in out.items():
             v = np.asarray(v)
             if k not in fields:

@@ -11,17 +11,28 @@ located once and reused.
 
 Traced parameters (inside `jax.jit`, `jax.grad`, `jax.vmap`) are never cached: the caller
 locates inline, so transformations stay correct.
+
+Beside a cached family, [`antherjax.analysis.family.family_jacobians`][] keeps the shooting
+Jacobians $\partial_u R$ at its samples, so that a concrete solve at a λ0⁺ between them starts
+with the chord iteration on their interpolation
+([`antherjax.analysis.guesses.stable_case_ii_jacobian`][]) instead of forward-mode Newton
+steps.
 """
 
 from __future__ import annotations
 
 import collections
 
+import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Float
 
 from ..cache import program
+from ..model import rod
 from ..model.params import FIELDS, AntherParams, is_concrete
+from ..solvers import shooting
 from ..solvers.numerics import GUESS_NUMERICS, Numerics
 from .branches import ClosedBranches, locate
 
@@ -29,6 +40,17 @@ from .branches import ClosedBranches, locate
 CACHE_SIZE = 64
 _families: collections.OrderedDict = collections.OrderedDict()
 _seen: collections.OrderedDict = collections.OrderedDict()
+_jacobians: collections.OrderedDict = collections.OrderedDict()
+
+
+class SampleJacobians(eqx.Module):
+    """The shooting Jacobians at the samples of a [`ClosedBranches`][antherjax.analysis.branches.ClosedBranches]:
+    $\partial(x(1), m(1))/\partial(m_0, F)$ at each row of `case_ii`, and
+    $\partial(x, \theta - 3\pi/2, m)(s_c)/\partial(m_0, F, s_c)$ at each row of `case_i`
+    (its contact point from `contact`), each at the sample's own λ0⁺."""
+
+    case_ii: Float[Array, "n2 2 2"]
+    case_i: Float[Array, "n1 3 3"]
 
 
 @program("family", static_argnums=(1,))
@@ -89,7 +111,42 @@ def closed_family(params: AntherParams, numerics: Numerics, *, force: bool = Fal
     return branches
 
 
+@program("family-jacobians", static_argnums=(2,))
+def _sample_jacobians(p, branches: ClosedBranches, formulation: str) -> SampleJacobians:
+    # The samples are roots to the guess numerics only, and the chord needs the Jacobian to
+    # ~1e-3 at most, so the cheaper numerics serve.
+    static = (formulation, GUESS_NUMERICS)
+
+    def at(fn, u, lam):
+        q = p.at[rod.LAMBDA_PLUS].set(lam)
+        return jax.jacfwd(lambda v: fn(v, q, static)[0])(u)
+
+    case_ii = jax.vmap(lambda r: at(shooting.case_ii, r[:2], r[2]))(branches.case_ii)
+    u_i = jnp.concatenate([branches.case_i[:, :2], branches.contact[:, None]], axis=1)
+    case_i = jax.vmap(lambda u, lam: at(shooting.case_i, u, lam))(u_i, branches.case_i[:, 2])
+    return SampleJacobians(case_ii=case_ii, case_i=case_i)
+
+
+def family_jacobians(params: AntherParams, numerics: Numerics,
+                     branches: ClosedBranches) -> SampleJacobians | None:
+    """The [`SampleJacobians`][antherjax.analysis.family.SampleJacobians] of the concrete
+    `branches` of `params`, computed once per family and cached beside it (None for traced
+    parameters). One vmapped forward-mode pass over the samples (≈ 28 of them)."""
+    key = family_key(params, numerics)
+    if key is None:
+        return None
+    hit = _jacobians.get(key)
+    if hit is not None and hit[0] is branches:
+        _jacobians.move_to_end(key)
+        return hit[1]
+    with jax.ensure_compile_time_eval():
+        jacs = _sample_jacobians(np.asarray(params.to_vector(0.0)), branches, params.formulation)
+    _remember(_jacobians, key, (branches, jacs))
+    return jacs
+
+
 def clear_cache() -> None:
     """Forget every cached family (e.g. to time first calls)."""
     _families.clear()
     _seen.clear()
+    _jacobians.clear()

@@ -3,11 +3,14 @@ r"""Newton's starting guesses for the closed cases, from the closed family's sam
 [`antherjax.analysis.branches.locate`][] samples the case II and case I branches once per
 parameter set; a solve at any λ0⁺ then starts from those samples, interpolated
 (`stable_case_ii_guess`, `case_i_guess`), or, inside a sweep, from the sweep's own last
-solutions (`swept_guess`).
+solutions (`swept_guess`). A concrete solve whose family is cached also starts with the
+samples' Jacobians, interpolated the same way (`stable_case_ii_jacobian`, `case_i_jacobian`),
+for the chord iteration.
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from .branches import ClosedBranches
@@ -35,6 +38,34 @@ def stable_case_ii_guess(branches: ClosedBranches, lam_plus):
     t = jnp.sqrt(jnp.maximum(lam_f - lam_plus, 0.0) / jnp.maximum(lam_f - lam_a, 1e-300))
     near = u_f + jnp.clip(t, 0.0, 1.0) * (u_a - u_f)
     return jnp.where(beside_fold(branches, lam_plus), near, linear)
+
+
+def stable_case_ii_jacobian(branches: ClosedBranches, jacobians, lam_plus):
+    r"""$\partial(x(1), m(1))/\partial(m_0, F)$ on the stable case II segment, interpolated
+    linearly in λ0⁺ between the family's samples before the fold (`jacobians`, a
+    [`SampleJacobians`][antherjax.analysis.family.SampleJacobians]), for the chord iteration
+    ([`antherjax.solvers.newton.chord_solve`][]). NaN (no chord) beside the fold: the
+    Jacobian is singular there, so the chord would crawl, and the unstable root is close."""
+    n = branches.case_ii.shape[0]
+    idx = jnp.arange(n)
+    last = _last_stable_sample(branches)
+    before = idx <= last
+    lam_last = branches.case_ii[last, 2]
+    xp = jnp.where(before, branches.case_ii[:, 2], lam_last + 1.0 + idx)
+    fp = jnp.where(before[:, None, None], jacobians.case_ii, jacobians.case_ii[last][None])
+    jac = _interp_rows(lam_plus, xp, fp)
+    return jnp.where(beside_fold(branches, lam_plus), jnp.nan, jac)
+
+
+def case_i_jacobian(branches: ClosedBranches, jacobians, lam_plus):
+    r"""$\partial(x, \theta - 3\pi/2, m)(s_c)/\partial(m_0, F, s_c)$ on the case I branch,
+    interpolated linearly in λ0⁺ between the family's samples (as `case_i_guess`)."""
+    return _interp_rows(lam_plus, branches.case_i[:, 2], jacobians.case_i)
+
+
+def _interp_rows(x, xp, fp):
+    flat = fp.reshape(fp.shape[0], -1)
+    return jax.vmap(lambda col: jnp.interp(x, xp, col), in_axes=1)(flat).reshape(fp.shape[1:])
 
 
 def beside_fold(branches: ClosedBranches, lam_plus):

@@ -24,10 +24,10 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from .newton import newton_solve
+from .newton import CHORD_STEPS, chord_solve, newton_solve
 
 
-def implicit_root(fn, static, u0, p, *, chord: bool = False):
+def implicit_root(fn, static, u0, p, *, chord: bool = False, jac0=None):
     """Solve `fn(u, p, static)[0] = 0` for `u` by Newton's method from `u0`.
 
     **Arguments:**
@@ -40,33 +40,55 @@ def implicit_root(fn, static, u0, p, *, chord: bool = False):
     - `p`: parameters, differentiated through implicitly.
     - `chord`: reuse the last Jacobian after a small Newton step
       ([`antherjax.solvers.newton.ForwardNewton`][]); for solves that are not `vmap`ped.
+    - `jac0`: an approximation of $\partial_u R$ at the root (not differentiated; e.g.
+      interpolated from a located family), or None. Given, the solve first runs the chord
+      iteration with it ([`antherjax.solvers.newton.chord_solve`][]: one plain integration a
+      step) and only if that stops short falls back on Newton from `u0`, so the root found
+      from `u0` is the same; a `jac0` with a NaN skips the chord. For solves that are not
+      `vmap`ped (the fallback is a `lax.cond`).
 
     **Returns:** `(u, outputs, residual, converged)`; `converged` is a float 0/1 that is 1
-    only if Newton reported success and every residual and output is finite.
+    only if the chord or Newton reported success and every residual and output is finite.
     """
-    return _implicit_root(fn, static, chord, u0, p)
+    if jac0 is None:
+        return _implicit_root(fn, static, chord, u0, p)
+    return _implicit_root_from(fn, static, chord, u0, p, jax.lax.stop_gradient(jac0))
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _implicit_root(fn, static, chord, u0, p):
+def _newton(fn, static, chord, u0, p):
     numerics = static[-1]
-    u0 = jax.lax.stop_gradient(u0)
-
     sol = newton_solve(
         lambda u, args: fn(u, args, static), u0, p,
         tol=numerics.newton_tol, max_steps=numerics.max_newton, chord=chord,
     )
-    u, res, out = sol.value, sol.state.f, sol.aux
+    return sol.value, sol.aux, sol.state.f, sol.result == optx.RESULTS.successful
+
+
+def _checked(u, out, res, ok):
     finite = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(res)) & jnp.all(jnp.isfinite(out))
-    converged = (sol.result == optx.RESULTS.successful) & finite
-    return u, out, res, converged.astype(u.dtype)
+    return u, out, res, (ok & finite).astype(u.dtype)
 
 
-@_implicit_root.defjvp
-def _implicit_root_jvp(fn, static, chord, primals, tangents):
-    u0, p = primals
-    _, dp = tangents
-    u, out, res, converged = _implicit_root(fn, static, chord, u0, p)
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _implicit_root(fn, static, chord, u0, p):
+    return _checked(*_newton(fn, static, chord, jax.lax.stop_gradient(u0), p))
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _implicit_root_from(fn, static, chord, u0, p, jac0):
+    numerics = static[-1]
+    u0 = jax.lax.stop_gradient(u0)
+    # `max_newton` caps the chord too: a starved solve (max_newton=1) must still fail.
+    u, res, out, ok = chord_solve(lambda u, args: fn(u, args, static), u0, p, jac0,
+                                  tol=numerics.newton_tol,
+                                  max_steps=min(CHORD_STEPS, numerics.max_newton))
+    return _checked(*jax.lax.cond(ok, lambda: (u, out, res, ok),
+                                  lambda: _newton(fn, static, chord, u0, p)))
+
+
+def _tangent(solve, fn, static, primals, tangents):
+    p, dp = primals[1], tangents[1]
+    u, out, res, converged = solve(*primals)
     (jr_u, jr_p), (jo_u, jo_p) = jax.jacfwd(
         lambda uu, pp: fn(uu, pp, static), argnums=(0, 1)
     )(u, p)
@@ -74,3 +96,15 @@ def _implicit_root_jvp(fn, static, chord, primals, tangents):
     dout = jo_u @ du + jo_p @ dp
     # The residual is zero along the solution family, so its tangent is too.
     return (u, out, res, converged), (du, dout, jnp.zeros_like(res), jnp.zeros_like(converged))
+
+
+@_implicit_root.defjvp
+def _implicit_root_jvp(fn, static, chord, primals, tangents):
+    return _tangent(lambda u0, p: _implicit_root(fn, static, chord, u0, p), fn, static,
+                    primals, tangents)
+
+
+@_implicit_root_from.defjvp
+def _implicit_root_from_jvp(fn, static, chord, primals, tangents):
+    return _tangent(lambda u0, p, jac0: _implicit_root_from(fn, static, chord, u0, p, jac0),
+                    fn, static, primals, tangents)

@@ -20,6 +20,18 @@ $O(|\Delta u_{k-1}|)$, so the step, and the termination test on it, change by th
 amount; the stopping criterion itself is the same. Typically the last of three Newton steps,
 the one that only confirms convergence, becomes a chord step. It is a `lax.cond`, which
 `vmap` turns into computing both branches: use it only where the solve is not batched.
+
+[`antherjax.solvers.newton.chord_solve`][] is the chord method from the start: every step
+reuses one Jacobian $J_0$ given by the caller (e.g. interpolated from a located family),
+
+$$u_{k+1} = u_k - J_0^{-1} R(u_k),$$
+
+one plain integration a step. It converges linearly, at the rate
+$\rho \approx \|I - J_0^{-1}J(u^*)\|$, so it stops on the error the rate implies,
+$|\Delta u_k|/(1 - \rho_k) < \mathrm{tol}\,(1 + |u_k|)$ with
+$\rho_k = |\Delta u_k|/|\Delta u_{k-1}|$, and on $|R(u_k)| < \mathrm{tol}$, and gives up
+(for the caller to fall back on Newton) as soon as a step contracts by less than
+`CHORD_RATE`.
 """
 
 from __future__ import annotations
@@ -115,6 +127,61 @@ class ForwardNewton(optx.AbstractRootFinder):
         # the residual (`state.f`) and the aux are mutually consistent; it is within the
         # termination tolerance of the final Newton update.
         return state.y_eval, aux, {}
+
+
+#: The slowest contraction `chord_solve` accepts, and its most steps: Newton from the same
+#: guess costs 3-4 forward-mode passes of ≈ 3-7 plain integrations each, so a chord slower
+#: than this would cost more than it saves (interpolated family Jacobians contract by
+#: 0.01-0.1 a step: 3-6 steps from a family guess).
+CHORD_RATE = 0.3
+CHORD_STEPS = 10
+
+
+def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = CHORD_STEPS):
+    r"""The chord iteration $u_{k+1} = u_k - J_0^{-1}R(u_k)$ with the fixed Jacobian `jac`
+    (module docstring). A `jac` that is not finite means "no chord": nothing is integrated.
+
+    **Returns:** `(u, residual, aux, ok)`: the iterate $u_{k+1}$ after the step that met the
+    stopping test, its residual and aux (one more integration), and whether the test was met
+    within `max_steps` without slowing below `CHORD_RATE` and $|R(u_{k+1})| <$ `tol`. Why
+    $u_{k+1}$, not the last iterate whose step was computed, as `ForwardNewton` returns: a
+    chord's last step leaves an error $\le \rho|\Delta u_k|/(1-\rho)$ (≈ 1e-13) where
+    $u_k$'s is $|\Delta u_k|$ (up to tol), while a Newton iterate's is already
+    quadratically small. A failed chord returns its last evaluated iterate.
+    """
+    usable = jnp.all(jnp.isfinite(jac))
+    aux_struct = jax.eval_shape(lambda u: fn(u, args)[1], u0)
+
+    def scaled(du, u):
+        return jnp.max(jnp.abs(du) / (1.0 + jnp.abs(u)))
+
+    def met(u, du, r, rate):
+        return ((rate < 1) & (scaled(du, u) < tol * (1.0 - rate))
+                & (jnp.max(jnp.abs(r)) < tol))
+
+    def cond(c):
+        return ~c[-1] & (c[5] < max_steps) & usable
+
+    def body(c):
+        u, _, du_prev, _, _, k, _, _ = c
+        r, aux = fn(u, args)
+        du = jnp.linalg.solve(jac, r)
+        rate = jnp.where(k > 0, jnp.max(jnp.abs(du)) / jnp.maximum(jnp.max(jnp.abs(du_prev)),
+                                                                 1e-300), jnp.inf)
+        # The first step has no rate yet (inf): it is never judged slow.
+        bad = ~(jnp.all(jnp.isfinite(du)) & jnp.all(jnp.isfinite(r))) | ((k > 0) & (rate > CHORD_RATE))
+        return u - du, u, du, r, aux, k + 1, rate, met(u, du, r, rate) | bad
+
+    zeros = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), aux_struct)
+    init = (u0, u0, jnp.full_like(u0, jnp.inf), jnp.full(jac.shape[:1], jnp.inf, u0.dtype),
+            zeros, jnp.array(0), jnp.array(jnp.inf), jnp.array(False))
+    u_next, u, du, r, aux, k, rate, _ = jax.lax.while_loop(cond, body, init)
+    ok = usable & (k > 0) & met(u, du, r, rate) & jnp.all(jnp.isfinite(u_next))
+    # One more evaluation, at the iterate returned, so that its residual and aux are its own
+    # (only when it is returned: a failed chord hands over to Newton at once).
+    r, aux = jax.lax.cond(ok, lambda: fn(u_next, args), lambda: (r, aux))
+    ok = ok & (jnp.max(jnp.abs(r)) < tol) & jnp.all(jnp.isfinite(r))
+    return u_next, r, aux, ok
 
 
 def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int, chord: bool = False):
