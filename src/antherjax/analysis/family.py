@@ -1,4 +1,4 @@
-"""The located closed family of one parameter set, cached for repeated calls.
+r"""The located closed family of one parameter set, cached for repeated calls.
 
 A λ0⁺ sweep at fixed parameters asks the same question of the closed family at every point:
 where do the opening, the snap-through, the fold and the release lie, and what are good
@@ -44,7 +44,8 @@ _jacobians: collections.OrderedDict = collections.OrderedDict()
 
 
 class SampleJacobians(eqx.Module):
-    """The shooting Jacobians at the samples of a [`ClosedBranches`][antherjax.analysis.branches.ClosedBranches]:
+    r"""The shooting Jacobians at the samples of a
+    [`ClosedBranches`][antherjax.analysis.branches.ClosedBranches]:
     $\partial(x(1), m(1))/\partial(m_0, F)$ at each row of `case_ii`, and
     $\partial(x, \theta - 3\pi/2, m)(s_c)/\partial(m_0, F, s_c)$ at each row of `case_i`
     (its contact point from `contact`), each at the sample's own λ0⁺."""

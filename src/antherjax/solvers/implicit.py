@@ -28,7 +28,7 @@ from .newton import CHORD_STEPS, chord_solve, newton_solve
 
 
 def implicit_root(fn, static, u0, p, *, chord: bool = False, jac0=None):
-    """Solve `fn(u, p, static)[0] = 0` for `u` by Newton's method from `u0`.
+    r"""Solve `fn(u, p, static)[0] = 0` for `u` by Newton's method from `u0`.
 
     **Arguments:**
 

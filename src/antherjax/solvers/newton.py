@@ -29,9 +29,10 @@ $$u_{k+1} = u_k - J_0^{-1} R(u_k),$$
 one plain integration a step. It converges linearly, at the rate
 $\rho \approx \|I - J_0^{-1}J(u^*)\|$, so it stops on the error the rate implies,
 $|\Delta u_k|/(1 - \rho_k) < \mathrm{tol}\,(1 + |u_k|)$ with
-$\rho_k = |\Delta u_k|/|\Delta u_{k-1}|$, and on $|R(u_k)| < \mathrm{tol}$, and gives up
-(for the caller to fall back on Newton) as soon as a step contracts by less than
-`CHORD_RATE`.
+$\rho_k = |\Delta u_k|/|\Delta u_{k-1}|$, and on $|R(u_k)| < \mathrm{tol}$; it returns
+$u_{k+1}$, evaluated once more (so its residual and end state are its own, and must be below
+tol too). It gives up (for the caller to fall back on Newton) as soon as a step contracts by
+less than `CHORD_RATE`.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ class ForwardNewton(optx.AbstractRootFinder):
 
 
 #: The slowest contraction `chord_solve` accepts, and its most steps: Newton from the same
-#: guess costs 3-4 forward-mode passes of ≈ 3-7 plain integrations each, so a chord slower
+#: guess costs 2-3 forward-mode passes of ≈ 3-7 plain integrations each, so a chord slower
 #: than this would cost more than it saves (interpolated family Jacobians contract by
 #: 0.01-0.1 a step: 3-6 steps from a family guess).
 CHORD_RATE = 0.3
@@ -147,7 +148,8 @@ def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = 
     $u_{k+1}$, not the last iterate whose step was computed, as `ForwardNewton` returns: a
     chord's last step leaves an error $\le \rho|\Delta u_k|/(1-\rho)$ (≈ 1e-13) where
     $u_k$'s is $|\Delta u_k|$ (up to tol), while a Newton iterate's is already
-    quadratically small. A failed chord returns its last evaluated iterate.
+    quadratically small. A failed chord returns its last evaluated iterate, with its
+    residual and aux.
     """
     usable = jnp.all(jnp.isfinite(jac))
     aux_struct = jax.eval_shape(lambda u: fn(u, args)[1], u0)
@@ -169,7 +171,8 @@ def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = 
         rate = jnp.where(k > 0, jnp.max(jnp.abs(du)) / jnp.maximum(jnp.max(jnp.abs(du_prev)),
                                                                  1e-300), jnp.inf)
         # The first step has no rate yet (inf): it is never judged slow.
-        bad = ~(jnp.all(jnp.isfinite(du)) & jnp.all(jnp.isfinite(r))) | ((k > 0) & (rate > CHORD_RATE))
+        slow = (k > 0) & (rate > CHORD_RATE)
+        bad = ~(jnp.all(jnp.isfinite(du)) & jnp.all(jnp.isfinite(r))) | slow
         return u - du, u, du, r, aux, k + 1, rate, met(u, du, r, rate) | bad
 
     zeros = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), aux_struct)
@@ -181,7 +184,7 @@ def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = 
     # (only when it is returned: a failed chord hands over to Newton at once).
     r, aux = jax.lax.cond(ok, lambda: fn(u_next, args), lambda: (r, aux))
     ok = ok & (jnp.max(jnp.abs(r)) < tol) & jnp.all(jnp.isfinite(r))
-    return u_next, r, aux, ok
+    return jnp.where(ok, u_next, u), r, aux, ok
 
 
 def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int, chord: bool = False):
