@@ -1,8 +1,6 @@
 import math
 
-import diffrax
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -179,3 +177,21 @@ def test_no_recompilation_across_parameter_values(lily, lily_transitions):
 def test_repr_is_readable(lily, lily_transitions):
     text = repr(aj.equilibrium(lily, 1.6, transitions=lily_transitions))
     assert text.startswith("Equilibrium(case=II") and "contact_force=1.6876" in text
+
+
+def test_the_assembled_equilibrium_is_the_constructed_one(lily, lily_transitions):
+    """`assemble` unflattens a cached tree structure instead of running equinox's constructor:
+    the same tree, the same leaves (also for parameters of another tree structure: the
+    formulation is static)."""
+    from antherjax.analysis.equilibrium import FIELDS, Equilibrium, assemble
+
+    offset = aj.AntherParams(formulation="offset")
+    for params, tr in ((lily, lily_transitions), (offset, None)):
+        eq = aj.equilibrium(params, 1.6, transitions=tr)
+        fields = {name: getattr(eq, name) for name in FIELDS}
+        built = Equilibrium(params=params, numerics=eq.numerics, **fields)
+        fast = assemble(params, eq.numerics, fields)
+        assert jax.tree_util.tree_structure(fast) == jax.tree_util.tree_structure(built)
+        assert all(a is b for a, b in zip(jax.tree_util.tree_leaves(fast),
+                                          jax.tree_util.tree_leaves(built)))
+        assert fast.case == eq.case and fast.params.formulation == params.formulation

@@ -16,6 +16,7 @@ equilibrium, differentiable in every parameter and λ0⁺ by implicit differenti
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Literal
 
@@ -145,6 +146,26 @@ class Equilibrium(eqx.Module):
             return "Equilibrium(<traced>)"
 
 
+#: The array fields of an `Equilibrium`, in the order its tree flattens them.
+FIELDS = tuple(f.name for f in dataclasses.fields(Equilibrium)
+               if f.name != "params" and not f.metadata.get("static", False))
+_treedefs: dict = {}
+
+
+def assemble(params: AntherParams, numerics: Numerics, fields: dict) -> Equilibrium:
+    """`Equilibrium(params=params, numerics=numerics, **fields)`, built by unflattening a tree
+    structure cached per parameter structure and numerics: equinox's constructor costs
+    ≈ 40 µs, a sixteenth of a warm call. Equilibrium has no `__init__`, `__check_init__` or
+    converter for this to skip (keep it so, or build it through the constructor)."""
+    leaves, structure = jax.tree_util.tree_flatten(params)
+    key = (structure, numerics)
+    treedef = _treedefs.get(key)
+    if treedef is None:
+        treedef = _treedefs[key] = jax.tree_util.tree_structure(
+            Equilibrium(params=params, numerics=numerics, **fields))
+    return jax.tree_util.tree_unflatten(treedef, leaves + [fields[name] for name in FIELDS])
+
+
 def _case_iii(p, static):
     tip = rod.free_arc_tip(p, static[0])
     zero = jnp.zeros(())
@@ -172,12 +193,15 @@ def _case_i(p, branches, static, chord=False, guess=None, jacobians=None):
 def result_code(p, lam_plus, branches_ok, always_open, case, conv, force, contact_s, tip_angle,
                 xp=jnp):
     """The `result` of an equilibrium (a code of `RESULTS`) from its solve; traceable, or on
-    the host with `xp=numpy` (elementwise over arrays of λ0⁺ and solves, too)."""
+    the host with `xp=numpy` (elementwise over arrays of λ0⁺ and solves, too), or with
+    `xp=shooting.SCALARS` on Python scalars (one solve)."""
     admissible = shooting.inadmissibility(case, force, contact_s, tip_angle, xp=xp) == 0
     # λ = (N·t + αλ0⁻ + αβλ0⁺)/(α(1+β)) ≥ (−F + αλ0⁻ + αβλ0⁺)/(α(1+β)) since |N·t| ≤ F.
     stretch_ok = force < p[rod.ALPHA] * (p[rod.LAMBDA_MINUS] + p[rod.BETA] * lam_plus)
+    no = xp.logical_not
     return xp.select(
-        [~branches_ok & ~(always_open & (case == 3)), conv == 0, ~admissible, ~stretch_ok],
+        [no(branches_ok) & no(always_open & (case == 3)), conv == 0, no(admissible),
+         no(stretch_ok)],
         [2, 1, 3, 4],
         0,
     )
@@ -262,8 +286,19 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
 #: `jax.grad` its exported VJP, other traced calls its jit.
 _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5),
                  reverse=True)
+def checked_case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
+                           guess=None, jacobians=None):
+    """`case_of_vector`, and beside its fields what the host's result code reads, packed in
+    one vector (Newton's flag, F, s_c, θ at the tip, the branches' `ok` and `always_open`):
+    one device-to-host copy instead of six (≈ 40 µs of a ≈ 0.7 ms call)."""
+    fields, conv = case_of_vector(p, branches, formulation, numerics, case, guess, jacobians)
+    checks = jnp.stack([conv, fields["contact_force"], fields["contact_s"], fields["tip"][2],
+                        branches.ok.astype(conv.dtype), branches.always_open.astype(conv.dtype)])
+    return fields, checks
+
+
 #: A concrete call whose closed family is known (cached, or given) runs only its case.
-_solve_case = Program("equilibrium-case", case_of_vector, static_argnums=(2, 3, 4))
+_solve_case = Program("equilibrium-case", checked_case_of_vector, static_argnums=(2, 3, 4))
 
 
 def host_result(p, lam_plus, branches, case, conv, fields):
@@ -283,8 +318,12 @@ def _solve_known_case(p, branches, params, path, numerics):
     lam_plus = float(p[rod.LAMBDA_PLUS])
     case = int(select_case(branches, lam_plus, path, xp=np))
     jacobians = family_jacobians(params, numerics, branches) if case != 3 else None
-    fields, conv = _solve_case(p, branches, params.formulation, numerics, case, None, jacobians)
-    fields["result"] = host_result(p, lam_plus, branches, case, conv, fields)
+    fields, checks = _solve_case(p, branches, params.formulation, numerics, case, None,
+                                 jacobians)
+    conv, force, contact_s, tip_angle, ok, always_open = np.asarray(checks).tolist()
+    fields["result"] = np.asarray(result_code(
+        np.asarray(p), lam_plus, bool(ok), bool(always_open), case, conv, force, contact_s,
+        tip_angle, xp=shooting.SCALARS))
     return fields, branches.reason
 
 
@@ -359,7 +398,7 @@ def equilibrium(
             and int(reason) in _SCAN_FAILURES):
         branches = closed_family(params, numerics, force=True)
         fields, reason = _solve_known_case(p, branches, params, path, numerics)
-    eq = Equilibrium(params=params, numerics=numerics, **fields)
+    eq = assemble(params, numerics, fields)
     if throw:
         if is_concrete(eq.result):
             code = int(eq.result)

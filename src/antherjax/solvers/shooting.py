@@ -17,6 +17,8 @@ construction behind `Equilibrium.shape` and the fitted walls).
 
 from __future__ import annotations
 
+import math
+import operator
 from typing import NamedTuple
 
 import jax
@@ -87,6 +89,23 @@ def boundary_residual(case: str, end):
     raise ValueError(f"case must be 'I' or 'II', got {case!r}")
 
 
+class ScalarOps:
+    """The array functions `inadmissibility` and the equilibrium's result code use, on Python
+    scalars (`xp=SCALARS`): one concrete solve decides on the host in a few µs, where NumPy's
+    0-d arrays took ≈ 45 µs of a ≈ 0.7 ms call. The same expressions, so the same decision."""
+
+    isfinite = staticmethod(math.isfinite)
+    isnan = staticmethod(math.isnan)
+    logical_not = staticmethod(operator.not_)
+
+    @staticmethod
+    def select(conditions, values, default):
+        return next((v for c, v in zip(conditions, values) if c), default)
+
+
+SCALARS = ScalarOps()
+
+
 def inadmissibility(case_code, force, contact_s, tip_angle, min_x=jnp.inf, tol=ADMISSIBLE_TOL,
                     xp=jnp):
     r"""0 if a converged state is admissible (MODEL.md §3), else the code of the first violated
@@ -95,14 +114,15 @@ def inadmissibility(case_code, force, contact_s, tip_angle, min_x=jnp.inf, tol=A
     Case I needs $0 < s_c \le 1$ and $F \ge 0$; case II $F \ge 0$ and $\theta(1) \le 3\pi/2$;
     every case $x \ge 0$ along the wall when its smallest `min_x` is given. All bounds have the
     slack `tol`. Traceable; case codes 1, 2, 3 as in [`antherjax.Equilibrium`][]. `xp=numpy`
-    on the host (eager `jax.numpy` loads one small compiled program per operation).
+    on the host (eager `jax.numpy` loads one small compiled program per operation), or
+    `xp=SCALARS` on Python floats (one concrete solve).
     """
-    finite = xp.isfinite(force) & xp.isfinite(tip_angle) & ~xp.isnan(min_x)
+    finite = xp.isfinite(force) & xp.isfinite(tip_angle) & xp.logical_not(xp.isnan(min_x))
     return xp.select(
         [
-            ~finite,
+            xp.logical_not(finite),
             min_x < -tol,
-            (case_code == 1) & ~((contact_s > 0.0) & (contact_s < 1.0 + tol)),
+            (case_code == 1) & xp.logical_not((contact_s > 0.0) & (contact_s < 1.0 + tol)),
             (case_code != 3) & (force < -tol),
             (case_code == 2) & (tip_angle > THREE_HALVES_PI + tol),
         ],
