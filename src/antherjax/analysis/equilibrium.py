@@ -286,6 +286,8 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
 #: `jax.grad` its exported VJP, other traced calls its jit.
 _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5),
                  reverse=True)
+
+
 def checked_case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
                            guess=None, jacobians=None):
     """`case_of_vector`, and beside its fields what the host's result code reads, packed in

@@ -183,8 +183,9 @@ def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = 
     # One more evaluation, at the iterate returned, so that its residual and aux are its own
     # (only when it is returned: a failed chord hands over to Newton at once).
     r, aux = jax.lax.cond(ok, lambda: fn(u_next, args), lambda: (r, aux))
+    evaluated = jnp.where(ok, u_next, u)
     ok = ok & (jnp.max(jnp.abs(r)) < tol) & jnp.all(jnp.isfinite(r))
-    return jnp.where(ok, u_next, u), r, aux, ok
+    return evaluated, r, aux, ok
 
 
 def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int, chord: bool = False):
