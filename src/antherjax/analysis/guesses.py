@@ -26,13 +26,9 @@ def stable_case_ii_guess(branches: ClosedBranches, lam_plus):
     $\sqrt{\lambda_f - \lambda_0^+}$, so that just below the fold it lies on the stable side
     (a guess interpolated linearly towards an unstable sample converged to the unstable
     solution there)."""
-    n = branches.case_ii.shape[0]
-    idx = jnp.arange(n)
-    last = _last_stable_sample(branches)
-    before = idx <= last
-    xp = jnp.where(before, branches.case_ii[:, 2], branches.fold[2] + 1e-12 * idx)
-    fp = jnp.where(before[:, None], branches.case_ii, branches.fold[None, :])
-    linear = jnp.stack([jnp.interp(lam_plus, xp, fp[:, 0]), jnp.interp(lam_plus, xp, fp[:, 1])])
+    xp, before, last = _stable_samples(branches)
+    fp = jnp.where(before[:, None], branches.case_ii[:, :2], branches.fold[None, :2])
+    linear = _interp_rows(lam_plus, xp, fp)
     lam_f, u_f = branches.fold[2], branches.fold[:2]
     lam_a, u_a = branches.case_ii[last, 2], branches.case_ii[last, :2]
     t = jnp.sqrt(jnp.maximum(lam_f - lam_plus, 0.0) / jnp.maximum(lam_f - lam_a, 1e-300))
@@ -46,12 +42,9 @@ def stable_case_ii_jacobian(branches: ClosedBranches, jacobians, lam_plus):
     [`SampleJacobians`][antherjax.analysis.family.SampleJacobians]), for the chord iteration
     ([`antherjax.solvers.newton.chord_solve`][]). NaN (no chord) beside the fold: the
     Jacobian is singular there, so the chord would crawl, and the unstable root is close."""
-    n = branches.case_ii.shape[0]
-    idx = jnp.arange(n)
-    last = _last_stable_sample(branches)
-    before = idx <= last
-    lam_last = branches.case_ii[last, 2]
-    xp = jnp.where(before, branches.case_ii[:, 2], lam_last + 1.0 + idx)
+    xp, before, last = _stable_samples(branches)
+    # Past the stable segment the λ0⁺ lie beside or beyond the fold (NaN below), or, without a
+    # fold, beyond the last sample, where the last sample's Jacobian is the nearest.
     fp = jnp.where(before[:, None, None], jacobians.case_ii, jacobians.case_ii[last][None])
     jac = _interp_rows(lam_plus, xp, fp)
     return jnp.where(beside_fold(branches, lam_plus), jnp.nan, jac)
@@ -63,7 +56,19 @@ def case_i_jacobian(branches: ClosedBranches, jacobians, lam_plus):
     return _interp_rows(lam_plus, branches.case_i[:, 2], jacobians.case_i)
 
 
+def _stable_samples(branches: ClosedBranches):
+    """The case II samples' λ0⁺ for interpolating along the stable segment, which samples lie
+    on it, and the last that does: past it the abscissae are the fold's λ0⁺ plus 1e-12 per
+    index (increasing, as `jnp.interp` needs), and the callers give those rows the values to
+    approach there (the fold's, or the last stable sample's)."""
+    idx = jnp.arange(branches.case_ii.shape[0])
+    last = _last_stable_sample(branches)
+    before = idx <= last
+    return jnp.where(before, branches.case_ii[:, 2], branches.fold[2] + 1e-12 * idx), before, last
+
+
 def _interp_rows(x, xp, fp):
+    """`jnp.interp(x, xp, ·)` of every column of `fp` (rows at `xp`), in `fp`'s row shape."""
     flat = fp.reshape(fp.shape[0], -1)
     return jax.vmap(lambda col: jnp.interp(x, xp, col), in_axes=1)(flat).reshape(fp.shape[1:])
 
