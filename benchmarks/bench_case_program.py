@@ -10,6 +10,8 @@ program, the variants alternated in one process (the host drifts):
   program's `lax.switch` (case I branch present but not taken) and the whole traced program
   (`equilibrium_of_vector`, admissibility checks included); then the case I solve, Newton
   with the chord step against the chord iteration from the family's Jacobians;
+- what a cached family costs once (locating it, its sample Jacobians), and one plain
+  integration of each case at its root (a chord step's cost);
 - how close a cubic guess (4-point Lagrange in λ0⁺ through the stable case II samples) comes
   to the root, against the linear guess the solver uses;
 - in a dense sweep (`aj.equilibria`, steps of 0.01, case II 1.41–1.67 and case I 1.70–2.30),
@@ -30,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import antherjax as aj
-from antherjax.analysis import equilibrium as E
+from antherjax.analysis import equilibrium as E, family
 from antherjax.analysis.guesses import case_i_guess, stable_case_ii_guess, swept_guess
 from antherjax.analysis.family import closed_family, family_jacobians
 from antherjax.model import rod
@@ -125,9 +127,44 @@ def main(argv=None):
     print(f"  guess error over 21 λ0⁺ in (1.41, 1.67): linear {min(lin):.1e}–{max(lin):.1e}, "
           f"cubic {min(cub):.1e}–{max(cub):.1e}")
     swept(params, br)
+    once_per_family(params)
 
 
 SWEEPS = {2: np.arange(1.41, 1.675, 0.01), 1: np.arange(1.70, 2.305, 0.01)}
+
+
+def once_per_family(params):
+    """What a cached family costs once (its location and its sample Jacobians, warm programs),
+    and one plain integration of each closed case at its root (what a chord step costs)."""
+    static = (params.formulation, DEFAULT)
+    jacs = family._jacobians
+
+    def locate():
+        family.clear_cache()
+        return closed_family(params, DEFAULT, force=True)
+
+    br = locate()
+    t_locate = min(timeit.repeat(lambda: jax.block_until_ready(locate().fold), number=3,
+                                 repeat=3)) / 3
+    br = closed_family(params, DEFAULT, force=True)
+
+    def jacobians():
+        jacs.clear()
+        return family_jacobians(params, DEFAULT, br).case_i
+
+    t_jacs = min(timeit.repeat(lambda: jax.block_until_ready(jacobians()), number=5,
+                               repeat=3)) / 5
+    plain = {}
+    for name, fn, lam in (("II", shooting.case_ii, 1.6), ("I", shooting.case_i, 2.0)):
+        eq = aj.equilibrium(params, lam, transitions=br)
+        u = jnp.asarray([eq.moment_base, eq.contact_force, eq.contact_s][: 2 if name == "II"
+                                                                          else 3])
+        p = jnp.asarray(params.to_vector(lam))
+        run = jax.jit(lambda uu, pp, fn=fn: fn(uu, pp, static)[0])
+        plain[name] = _best(run, [(u, p)], number=50)
+    print(f"  once per family: locating it {1e3 * t_locate:.1f} ms, its sample Jacobians "
+          f"{1e3 * t_jacs:.2f} ms; one plain integration at the root: case II "
+          f"{1e3 * plain['II']:.3f} ms, case I {1e3 * plain['I']:.3f} ms")
 
 
 def swept(params, br):
