@@ -5,15 +5,17 @@ program, the variants alternated in one process (the host drifts):
 
 - the case II Newton solve alone, with plain Newton, with the chord step
   (`ForwardNewton(chord=...)`), and started with the chord iteration on the family's sample
-  Jacobians (what `case_of_vector` compiles for a concrete call: `family_jacobians`,
-  `newton.chord_solve`, Newton as its fallback), against the plain solve inside the traced
-  program's `lax.switch` (case I branch present but not taken) and the whole traced program
-  (`equilibrium_of_vector`, admissibility checks included); then the case I solve, Newton
-  with the chord step against the chord iteration from the family's Jacobians;
+  Jacobians (`family_jacobians`, `newton.chord_solve`, from the cubic Hermite guess), with
+  Newton as its fallback in the same program or apart (what a warm call runs), against the
+  plain solve inside the traced program's `lax.switch` (case I branch present but not taken)
+  and the whole traced program (`equilibrium_of_vector`, admissibility checks included);
+  then the case I solve, Newton with the chord step against the chord iteration from the
+  family's Jacobians (Newton in the same program, and apart);
 - what a cached family costs once (locating it, its sample Jacobians), and one plain
   integration of each case at its root (a chord step's cost);
-- how close a cubic guess (4-point Lagrange in λ0⁺ through the stable case II samples) comes
-  to the root, against the linear guess the solver uses;
+- how close a cubic guess (4-point Lagrange in λ0⁺ through the stable case II samples) and
+  the cubic Hermite guess through the samples and their slopes (what a warm call starts
+  from) come to the root, against the linear guess of the traced solve;
 - in a dense sweep (`aj.equilibria`, steps of 0.01, case II 1.41–1.67 and case I 1.70–2.30),
   how close the sweep's quadratic guess (`guesses.swept_guess`, through the three roots before
   each point) comes to the root against the family's interpolation, and how far the sweep's
@@ -33,7 +35,8 @@ import numpy as np
 
 import antherjax as aj
 from antherjax.analysis import equilibrium as E, family
-from antherjax.analysis.guesses import case_i_guess, stable_case_ii_guess, swept_guess
+from antherjax.analysis.guesses import (case_i_guess, hermite_case_ii_guess,
+                                        stable_case_ii_guess, swept_guess)
 from antherjax.analysis.family import closed_family, family_jacobians
 from antherjax.model import rod
 from antherjax.solvers import shooting
@@ -74,6 +77,8 @@ def main(argv=None):
         "the same, chord step": jax.jit(lambda p, b: E._case_ii(p, b, static, chord=True)),
         "the same, from the family's Jacobians": jax.jit(
             lambda p, b: E._case_ii(p, b, static, True, None, jacs)),
+        "the same, Newton apart (the warm call)": jax.jit(
+            lambda p, b: E._case_ii(p, b, static, True, None, jacs, False)),
         "plain Newton inside the lax.switch": jax.jit(switch),
         "traced program (switch + checks)": jax.jit(
             lambda p, b: E.equilibrium_of_vector(p, b, "thin", "dehydration", DEFAULT, False)),
@@ -93,6 +98,8 @@ def main(argv=None):
             lambda p, b: E._case_i(p, b, static, chord=True)),
         "the same, from the family's Jacobians": jax.jit(
             lambda p, b: E._case_i(p, b, static, True, None, jacs)),
+        "the same, Newton apart (the warm call)": jax.jit(
+            lambda p, b: E._case_i(p, b, static, True, None, jacs, False)),
     }
     times = {k: [] for k in case_i}
     for _ in range(args.rounds):
@@ -117,15 +124,18 @@ def main(argv=None):
              for j in range(4)]
         return np.tensordot(w, y, 1)
 
-    lin, cub = [], []
+    hermite = jax.jit(lambda b, lam: hermite_case_ii_guess(b, jacs, lam))
+    lin, cub, her = [], [], []
     for lam in np.linspace(1.4125, 1.6625, 21):
         p = jnp.asarray(params.to_vector(float(lam)))
         g = np.asarray(guess(br, lam))
         u = np.asarray(solve(jnp.asarray(g), p))
         lin.append(np.abs(g - u).max())
         cub.append(np.abs(cubic(lam) - u).max())
+        her.append(np.abs(np.asarray(hermite(br, lam)) - u).max())
     print(f"  guess error over 21 λ0⁺ in (1.41, 1.67): linear {min(lin):.1e}–{max(lin):.1e}, "
-          f"cubic {min(cub):.1e}–{max(cub):.1e}")
+          f"cubic {min(cub):.1e}–{max(cub):.1e}, cubic Hermite with the samples' slopes "
+          f"(the warm call's) {min(her):.1e}–{max(her):.1e}")
     swept(params, br)
     once_per_family(params)
 

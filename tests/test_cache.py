@@ -190,6 +190,21 @@ def test_the_cache_off_means_no_exports(monkeypatch):
     assert prog.built == prog.loaded == 0
 
 
+@pytest.mark.parametrize("setting", ["dir", "off"])
+def test_a_bound_program_is_the_program_with_new_leaf_values(tmp_path, monkeypatch, setting):
+    """`bind` resolves the call once (the export, or the jit with the cache off); the bound
+    call on new leaves of the same shapes is the program on the arguments they make."""
+    monkeypatch.setenv("ANTHERJAX_CACHE", str(tmp_path) if setting == "dir" else "off")
+    prog = cache.Program(f"test-spring-bound-{setting}", _spring, static_argnums=(2,))
+    call, leaves = prog.bind(2.0, jnp.arange(3.0), 2)
+    assert [np.shape(leaf) for leaf in leaves] == [(), (3,)]
+    assert prog.built == (1 if setting == "dir" else 0)
+    out = call(np.float64(3.0), jnp.arange(1.0, 4.0))
+    np.testing.assert_array_equal(np.asarray(out["energy"]),
+                                  np.asarray(prog(3.0, jnp.arange(1.0, 4.0), 2)["energy"]))
+    np.testing.assert_array_equal(np.asarray(out["energy"]), [1.5, 6.0, 13.5])
+
+
 def _pull(k, x, power, traces):
     traces.append(1)  # runs only when the function is traced
     return {"energy": 0.5 * k * x ** power, "steps": jnp.int32(3) + 0 * jnp.int32(power)}

@@ -40,10 +40,21 @@ OFF = ("off", "0", "false", "no", "")
 
 def cache_dir() -> str | None:
     """The directory antherjax caches compilations in, or None when the cache is off."""
-    value = os.environ.get("ANTHERJAX_CACHE")
+    # Read on every Program call, so resolved once per value of the two variables it reads
+    # (`expanduser` alone cost ≈ 5 µs of a ≈ 0.4 ms warm equilibrium).
+    return _cache_dir(os.environ.get("ANTHERJAX_CACHE"), os.environ.get("HOME"))
+
+
+@functools.lru_cache(maxsize=16)
+def _cache_dir(value, home):
     if value is not None and value.strip().lower() in OFF:
         return None
     return value or os.path.expanduser("~/.cache/antherjax/jax")
+
+
+@functools.lru_cache(maxsize=16)
+def _export_dir(path):
+    return None if path is None else os.path.join(path, EXPORT_SUBDIR)
 
 
 def enable_compilation_cache() -> str | None:
@@ -100,8 +111,7 @@ def _package_digest() -> str:
 
 def export_dir() -> str | None:
     """The directory of the exported programs, or None when the cache is off."""
-    path = cache_dir()
-    return None if path is None else os.path.join(path, EXPORT_SUBDIR)
+    return _export_dir(cache_dir())
 
 
 def _environment() -> str:
@@ -176,12 +186,35 @@ class Program:
         folder = export_dir()
         if folder is None:
             return self.jitted(*args)
+        call, leaves = self._resolve(folder, args)
+        return self.jitted(*args) if call is None else call(*leaves)
+
+    def bind(self, *args):
+        """`(call, leaves)` with `call(*leaves) == self(*args)`, resolved once: for a caller
+        that calls the program many times with arguments of the same structure, shapes and
+        static values, changing only the values of the leaves (a cached family's warm
+        equilibria), without flattening and looking it up again on every call
+        (≈ 30 µs). `leaves` are the flat dynamic arguments, in `jax.tree_util` order."""
+        folder = export_dir()
+        call, leaves = (None, None) if folder is None else self._resolve(folder, args)
+        if call is not None:
+            return call, leaves
+        statics = tuple(args[i] for i in self.static_argnums)
+        dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
+        leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+        n = len(args)
+        return (lambda *values: self.jitted(*self._arguments(statics, treedef, n, values)),
+                leaves)
+
+    def _resolve(self, folder, args):
+        """The exported call for these concrete `args` and their flat dynamic leaves, or
+        `(None, None)` where the jit must run (traced arguments, or no export)."""
         statics = tuple(args[i] for i in self.static_argnums)
         dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
         leaves, treedef = jax.tree_util.tree_flatten(dynamic)
         traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
         if traced and not (self.reverse and eager_reverse(leaves)):
-            return self.jitted(*args)
+            return None, None
         # jax and NumPy arrays go to the jit as they are: it moves a NumPy array in its C++
         # dispatch, whereas a `jax.device_put` first costs ~0.3 ms of a ~1 ms warm equilibrium.
         # Python scalars become NumPy arrays (no weak type for the exported program's avals).
@@ -196,9 +229,7 @@ class Program:
                 if call is None:
                     call = self._calls[key] = self._prepare(folder, statics, treedef, avals,
                                                             len(args), vjp=traced)
-        if call is False:
-            return self.jitted(*args)
-        return call(*leaves)
+        return (None, None) if call is False else (call, leaves)
 
     def _prepare(self, folder, statics, treedef, avals, n, vjp=False):
         static_text = repr(statics)
@@ -224,12 +255,15 @@ class Program:
             run = self._differentiable(run, exp, statics, treedef, n)
         return lambda *leaves: jax.tree_util.tree_unflatten(out_tree, run(*leaves))
 
-    def _apply(self, statics, treedef, n, leaves):
-        """The function on the flat dynamic leaves and the static arguments (its output tree)."""
+    def _arguments(self, statics, treedef, n, leaves):
+        """The `n` arguments from the flat dynamic leaves and the static arguments."""
         dynamic = iter(jax.tree_util.tree_unflatten(treedef, leaves))
         fixed = iter(statics)
-        return self.fn(*[next(fixed) if i in self.static_argnums else next(dynamic)
-                         for i in range(n)])
+        return [next(fixed) if i in self.static_argnums else next(dynamic) for i in range(n)]
+
+    def _apply(self, statics, treedef, n, leaves):
+        """The function on the flat dynamic leaves and the static arguments (its output tree)."""
+        return self.fn(*self._arguments(statics, treedef, n, leaves))
 
     def _flat(self, statics, treedef, n):
         """The function of the flat dynamic leaves, returning its output leaves."""

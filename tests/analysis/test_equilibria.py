@@ -25,7 +25,9 @@ def test_equilibria_equal_single_equilibria(lily, lily_transitions, path):
 def test_case_by_case_host_path_matches_the_traced_switch(lily, numerics):
     # Concrete λ0⁺ are sorted by case on the host, each case mapped alone, result codes
     # computed on the host; traced λ0⁺ take the switch program. A starved Newton cannot even
-    # locate the closed family: every λ0⁺ then reports code 2, on both paths.
+    # locate the closed family: every λ0⁺ then reports code 2, on both paths. The host solves
+    # by the chord iteration from the family's Jacobians, the traced program by Newton: each
+    # within Newton's tolerance of the root (held to a solve at newton_tol=1e-14).
     lams = np.linspace(0.9, 2.45, 12)
     host = aj.equilibria(lily, lams, numerics=numerics, throw=False)
     traced = jax.jit(lambda l: aj.equilibria(lily, l, numerics=numerics, throw=False))(lams)
@@ -36,8 +38,11 @@ def test_case_by_case_host_path_matches_the_traced_switch(lily, numerics):
         assert (np.asarray(host.result) == 2).all()
     else:
         assert host.converged.all()
-        np.testing.assert_allclose(np.asarray(host.contact_force),
-                                   np.asarray(traced.contact_force), rtol=1e-12, atol=1e-14)
+        tight = jax.jit(lambda l: aj.equilibria(lily, l, numerics=numerics._replace(
+            newton_tol=1e-14)).contact_force)(lams)
+        tol = numerics.newton_tol * (1 + np.abs(np.asarray(tight)))
+        for eqs in (host, traced):
+            assert np.all(np.abs(np.asarray(eqs.contact_force) - np.asarray(tight)) < tol)
 
 
 def test_equilibria_is_differentiable(lily):

@@ -7,7 +7,6 @@ import pytest
 import antherjax as aj
 from helpers import reintegrate_bc
 from antherjax.model import rod
-from antherjax.solvers.newton import CHORD_RATE
 from antherjax.solvers.numerics import Numerics
 
 
@@ -122,6 +121,7 @@ def test_non_convergence_is_reported_never_returned(lily, lily_transitions):
         (1.9, "dehydration", Numerics()),
         (1.75, "dehydration", Numerics()),
         (1.75, "rehydration", Numerics()),
+        (1.827, "rehydration", Numerics()),  # beside the fold (1.829): no chord, Newton
         (1.6, "dehydration", Numerics()),
         (1.3, "dehydration", Numerics()),
         (1.6, "dehydration", Numerics(max_newton=1)),  # result 1, decided on the host
@@ -131,9 +131,10 @@ def test_host_chosen_case_matches_the_traced_switch(lily, lily_transitions, lam,
     # A concrete call with known branches picks its case and result code on the host and
     # compiles that case alone; a traced λ0⁺ takes the lax.switch program. Same case and
     # result. The host's solve starts with the chord iteration from the family's Jacobians,
-    # the traced one runs Newton: each stops within Newton's tolerance of the root (so they
-    # agree to twice it), the chord closer (held to a solve at newton_tol=1e-14). A starved
-    # solve fails the chord and runs the same single Newton step on both paths.
+    # the traced one runs Newton: each stops within Newton's tolerance of the root (held to a
+    # solve at newton_tol=1e-14), so they agree to twice it. A starved solve fails the chord
+    # and runs the same single Newton step (from the family's linear guess) on both paths,
+    # on the host as a second program.
     host = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions,
                           numerics=numerics, throw=False)
     traced = jax.jit(lambda l: aj.equilibrium(lily, l, path=path, transitions=lily_transitions,
@@ -152,8 +153,8 @@ def test_host_chosen_case_matches_the_traced_switch(lily, lily_transitions, lam,
         a, b, ref = (float(getattr(e, name)) for e in (host, traced, tight))
         tol = numerics.newton_tol * (1 + abs(ref))
         assert abs(a - b) < 2 * tol, name
-        if name != "y_symmetry":  # an unknown: the chord's last step leaves ≤ rate × step
-            assert abs(a - ref) < CHORD_RATE / (1 - CHORD_RATE) * tol, name
+        if name != "y_symmetry":  # the unknowns, to which Newton's tolerance applies
+            assert abs(a - ref) < tol and abs(b - ref) < tol, name
 
 
 def test_no_recompilation_across_parameter_values(lily, lily_transitions):
@@ -195,3 +196,29 @@ def test_the_assembled_equilibrium_is_the_constructed_one(lily, lily_transitions
         assert all(a is b for a, b in zip(jax.tree_util.tree_leaves(fast),
                                           jax.tree_util.tree_leaves(built)))
         assert fast.case == eq.case and fast.params.formulation == params.formulation
+
+
+def test_a_cached_familys_warm_path_is_kept_and_rebuilt_for_another_family(lily):
+    """From the second call on, a parameter set's calls share one `WarmPath` (its cases'
+    programs bound once); a family located again (another object) gets a new one; and the
+    warm answers are the traced program's (Newton's tolerance apart)."""
+    from antherjax.analysis import equilibrium as E, family
+
+    family.clear_cache()
+    aj.equilibrium(lily, 1.6)
+    aj.equilibrium(lily, 1.6)  # the second call locates and caches the family
+    key = (family.family_key(lily, Numerics()), E.export_dir())
+    warm = E._warm_paths[key]
+    for lam, path in ((1.55, "dehydration"), (1.9, "dehydration"), (1.3, "dehydration"),
+                      (1.8, "rehydration")):
+        eq = aj.equilibrium(lily, lam, path=path)
+        traced = jax.jit(lambda l, path=path: aj.equilibrium(lily, l, path=path))(lam)
+        assert E._warm_paths[key] is warm and eq.case == traced.case
+        force = float(eq.contact_force)
+        tol = 2 * Numerics().newton_tol * (1 + abs(force))
+        assert force == pytest.approx(float(traced.contact_force), abs=tol)
+    assert {case for case, _ in warm._calls} == {1, 2, 3}
+    family.clear_cache()
+    aj.equilibrium(lily, 1.6)
+    aj.equilibrium(lily, 1.6)
+    assert E._warm_paths[key] is not warm

@@ -8,7 +8,6 @@ import pytest
 import antherjax as aj
 from antherjax.analysis import family
 from antherjax.model.params import is_concrete
-from antherjax.solvers.newton import CHORD_RATE
 
 
 @pytest.mark.parametrize("path", ["dehydration", "rehydration"])
@@ -54,7 +53,7 @@ def test_cache_is_bounded():
     family.clear_cache()
     for i in range(family.CACHE_SIZE + 5):
         key = ("thin", None, (float(i),))
-        family._remember(family._families, key, i)
+        family.remember(family._families, key, i)
     assert len(family._families) == family.CACHE_SIZE
     assert ("thin", None, (0.0,)) not in family._families
 
@@ -80,14 +79,13 @@ def test_concrete_parameters_inside_a_jit_over_lambda_cache_a_concrete_family(li
     assert is_concrete(branches.fold)
     eqs = aj.equilibria(lily, lams)
     # The concrete sweep runs the chord iteration from the family's Jacobians, the traced one
-    # Newton: each stops within Newton's tolerance of the root, the chord much closer (its
-    # last step's error is ≈ rate × step), so both are held to a solve at newton_tol=1e-14.
+    # Newton: each stops within Newton's tolerance of the root, so both are held to a solve
+    # at newton_tol=1e-14.
     tight = jax.jit(lambda lam: aj.equilibria(lily, lam, numerics=aj.Numerics(newton_tol=1e-14),
                                               throw=False).contact_force)(lams)
     tol = aj.Numerics().newton_tol * (1 + np.abs(np.asarray(tight)))
     assert np.all(np.abs(np.asarray(traced) - np.asarray(tight)) < tol)
-    chord = CHORD_RATE / (1 - CHORD_RATE)  # the chord's last step leaves ≤ rate × step
-    assert np.all(np.abs(np.asarray(eqs.contact_force) - np.asarray(tight)) < chord * tol)
+    assert np.all(np.abs(np.asarray(eqs.contact_force) - np.asarray(tight)) < tol)
 
 
 def test_the_samples_jacobians_are_the_shooting_jacobians_and_computed_once(lily):
@@ -118,3 +116,25 @@ def test_the_samples_jacobians_are_the_shooting_jacobians_and_computed_once(lily
     family.clear_cache()
     again = family.closed_family(lily, numerics, force=True)
     assert family.family_jacobians(lily, numerics, again) is not jacs
+
+
+def test_the_samples_slopes_are_the_branchs_derivative_in_lambda(lily, lily_transitions):
+    """`du/dλ0⁺ = -J⁻¹ ∂R/∂λ0⁺` at a case II and a case I sample against central differences
+    of the equilibria 1e-4 to either side (taken at the guess numerics, so good to ~1e-6)."""
+    family.clear_cache()
+    numerics = aj.Numerics()
+    branches = family.closed_family(lily, numerics, force=True)
+    jacs = family.family_jacobians(lily, numerics, branches)
+    tight = aj.Numerics(newton_tol=1e-13)
+    h = 1e-4
+
+    def unknowns(lam, path):
+        eq = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions, numerics=tight)
+        return np.array([float(eq.moment_base), float(eq.contact_force), float(eq.contact_s)])
+
+    for lam, path, slope, n in ((float(branches.case_ii[3, 2]), "dehydration",
+                                 np.asarray(jacs.case_ii_slope[3]), 2),
+                                (float(branches.case_i[5, 2]), "dehydration",
+                                 np.asarray(jacs.case_i_slope[5]), 3)):
+        fd = (unknowns(lam + h, path) - unknowns(lam - h, path))[:n] / (2 * h)
+        assert np.max(np.abs(slope - fd)) < 1e-4 * np.max(np.abs(fd)), (lam, slope, fd)

@@ -85,3 +85,37 @@ def test_the_chords_jacobian_is_a_samples_at_its_lambda_and_nan_beside_the_fold(
     lam_i = float(branches.case_i[4, 2])
     np.testing.assert_allclose(np.asarray(case_i_jacobian(branches, jacs, lam_i)),
                                np.asarray(jacs.case_i[4]), rtol=1e-12)
+
+
+def test_the_hermite_guess_is_exact_at_the_samples_closer_between_them_linear_beside_the_fold(
+        lily, lily_transitions):
+    """The cubic Hermite guess passes through the samples, lies ≥ 10× closer to the root than
+    the linear interpolation midway between samples (case II and case I), and is the linear
+    (√) guess where it does not apply: beside the fold."""
+    from antherjax.analysis.family import closed_family, family_jacobians
+    from antherjax.analysis.guesses import (case_i_guess, hermite_case_i_guess,
+                                            hermite_case_ii_guess, stable_case_ii_guess)
+    from antherjax.solvers.numerics import DEFAULT
+
+    branches = closed_family(lily, DEFAULT, force=True)
+    jacs = family_jacobians(lily, DEFAULT, branches)
+    np.testing.assert_allclose(np.asarray(hermite_case_ii_guess(branches, jacs,
+                                                                float(branches.case_ii[2, 2]))),
+                               np.asarray(branches.case_ii[2, :2]), rtol=1e-12)
+    tight = aj.Numerics(newton_tol=1e-13)
+    rows = ((branches.case_ii[:, 2], 2, "dehydration", hermite_case_ii_guess,
+             stable_case_ii_guess, 2),
+            (branches.case_i[:, 2], 4, "dehydration", hermite_case_i_guess, case_i_guess, 3))
+    for lams, j, path, hermite, linear, n in rows:
+        lam = 0.5 * (float(lams[j]) + float(lams[j + 1]))
+        eq = aj.equilibrium(lily, lam, path=path, transitions=lily_transitions, numerics=tight)
+        u = np.array([float(eq.moment_base), float(eq.contact_force), float(eq.contact_s)])[:n]
+
+        def err(g):
+            return np.max(np.abs(np.asarray(g) - u) / (1 + np.abs(u)))
+
+        assert err(hermite(branches, jacs, lam)) < 0.1 * err(linear(branches, lam)), lam
+    last = int(branches.fold_index) - 1  # the sample at fold_index may be past the fold
+    beside = 0.5 * (float(branches.case_ii[last, 2]) + float(branches.fold[2]))
+    np.testing.assert_array_equal(np.asarray(hermite_case_ii_guess(branches, jacs, beside)),
+                                  np.asarray(stable_case_ii_guess(branches, beside)))

@@ -71,19 +71,18 @@ def _root(lam, lily, tol=1e-14):
     return p, sol.value
 
 
-def test_the_chord_from_a_neighbours_jacobian_reaches_the_root_beyond_newtons_tolerance(lily):
+def test_the_chord_from_a_neighbours_jacobian_reaches_the_root_within_newtons_tolerance(lily):
     """The Jacobian of the root at λ0⁺ = 1.55 starts the solve at 1.6 from a guess 1e-2 off:
-    the chord converges to the root Newton finds at 1e-14, closer than the Newton tolerance,
-    and returns that iterate's own residual and aux."""
+    the chord converges to the root Newton finds at 1e-14, within the Newton tolerance, and
+    returns that iterate's own residual and aux."""
     p_near, u_near = _root(1.55, lily)
     jac = jax.jacfwd(lambda u: shooting.case_ii(u, p_near, STATIC)[0])(u_near)
     p, u_star = _root(1.6, lily)
     u, r, aux, ok = _chord(u_star + jnp.array([1e-2, -1e-2]), p, jac)
     assert bool(ok)
-    # The last step was below tol (1 + |u|) and the next would shrink it by the rate (at most
-    # CHORD_RATE): the error of the iterate returned is at most rate / (1 - rate) of that.
-    bound = newton.CHORD_RATE / (1 - newton.CHORD_RATE) * DEFAULT.newton_tol
-    assert np.all(np.abs(np.asarray(u - u_star)) < bound * (1 + np.abs(np.asarray(u_star))))
+    # The steps from the iterate returned sum to at most |Δu_k| / (1 - rate) < tol (1 + |u|).
+    bound = DEFAULT.newton_tol * (1 + np.abs(np.asarray(u_star)))
+    assert np.all(np.abs(np.asarray(u - u_star)) < bound)
     # Its residual and aux are its own.
     res, end = shooting.case_ii(u, p, STATIC)
     np.testing.assert_array_equal(np.asarray(r), np.asarray(res))

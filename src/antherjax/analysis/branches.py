@@ -441,9 +441,21 @@ def select_case(branches: ClosedBranches, lam_plus, path: str, xp=jnp):
     `xp=numpy` decides on the host, from the same float64 values and comparisons (so the same
     case), for a concrete call that then runs only that case's program.
     """
-    snap_through = xp.asarray(branches.case_ii)[-1, 2]
-    upper_ii = snap_through if path == "dehydration" else xp.asarray(branches.fold)[2]
-    open_ = (lam_plus <= xp.asarray(branches.opening)) | (lam_plus > xp.asarray(branches.release))
+    return case_between(case_bounds(branches, xp), lam_plus, path, xp)
+
+
+def case_bounds(branches: ClosedBranches, xp=jnp):
+    """The λ0⁺ that `select_case` compares with: (opening, release, snap-through, fold)."""
+    return (xp.asarray(branches.opening), xp.asarray(branches.release),
+            xp.asarray(branches.case_ii)[-1, 2], xp.asarray(branches.fold)[2])
+
+
+def case_between(bounds, lam_plus, path: str, xp=jnp):
+    """`select_case` from its `case_bounds`; with Python floats and `xp=shooting.SCALARS`,
+    a warm call's choice in a µs (the same comparisons, so the same case)."""
+    opening, release, snap_through, fold = bounds
+    upper_ii = snap_through if path == "dehydration" else fold
+    open_ = (lam_plus <= opening) | (lam_plus > release)
     return xp.where(open_, 3, xp.where(lam_plus <= upper_ii, 2, 1))
 
 

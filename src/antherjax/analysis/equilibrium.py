@@ -16,6 +16,7 @@ equilibrium, differentiable in every parameter and λ0⁺ by implicit differenti
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from typing import Literal
@@ -27,14 +28,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
-from ..cache import Program, program
+from ..cache import Program, export_dir, program
 from ..model import rod
 
 from ..solvers import shooting
-from .family import closed_family, family_jacobians
-from .branches import REASONS, ClosedBranches, locate_near, select_case
-from .guesses import (case_i_guess, case_i_jacobian, stable_case_ii_guess,
-                      stable_case_ii_jacobian)
+from .family import cached_family, closed_family, family_jacobians, family_key, remember
+from .branches import (REASONS, ClosedBranches, case_between, case_bounds, locate_near,
+                       select_case)
+from .guesses import (case_i_guess, case_i_jacobian, hermite_case_i_guess,
+                      hermite_case_ii_guess, stable_case_ii_guess, stable_case_ii_jacobian)
 from ..errors import ConvergenceError, ParameterError
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
@@ -172,21 +174,25 @@ def _case_iii(p, static):
     return zero, zero, jnp.array(jnp.nan), jnp.stack([*tip, zero]), jnp.ones(())
 
 
-def _case_ii(p, branches, static, chord=False, guess=None, jacobians=None):
+def _case_ii(p, branches, static, chord=False, guess=None, jacobians=None, fallback=True):
     lam = p[rod.LAMBDA_PLUS]
     if guess is None:
-        guess = stable_case_ii_guess(branches, lam)
+        guess = (stable_case_ii_guess(branches, lam) if jacobians is None
+                 else hermite_case_ii_guess(branches, jacobians, lam))
     jac0 = None if jacobians is None else stable_case_ii_jacobian(branches, jacobians, lam)
-    u, end, _, conv = implicit_root(shooting.case_ii, static, guess, p, chord=chord, jac0=jac0)
+    u, end, _, conv = implicit_root(shooting.case_ii, static, guess, p, chord=chord, jac0=jac0,
+                                    fallback=fallback)
     return u[0], u[1], jnp.ones(()), end, conv
 
 
-def _case_i(p, branches, static, chord=False, guess=None, jacobians=None):
+def _case_i(p, branches, static, chord=False, guess=None, jacobians=None, fallback=True):
     lam = p[rod.LAMBDA_PLUS]
     if guess is None:
-        guess = case_i_guess(branches, lam)
+        guess = (case_i_guess(branches, lam) if jacobians is None
+                 else hermite_case_i_guess(branches, jacobians, lam))
     jac0 = None if jacobians is None else case_i_jacobian(branches, jacobians, lam)
-    u, end, _, conv = implicit_root(shooting.case_i, static, guess, p, chord=chord, jac0=jac0)
+    u, end, _, conv = implicit_root(shooting.case_i, static, guess, p, chord=chord, jac0=jac0,
+                                    fallback=fallback)
     return u[0], u[1], u[2], end, conv
 
 
@@ -248,7 +254,7 @@ def equilibrium_of_vector(p, branches, formulation: str, path: str, numerics: Nu
 
 
 def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int, guess=None,
-                   jacobians=None):
+                   jacobians=None, fallback: bool = True):
     """Only the solve of `case` (1, 2, 3), which `select_case` chose on the host for these
     concrete `branches`; the caller computes `result` on the host
     ([`antherjax.analysis.equilibrium.result_code`][]).
@@ -262,20 +268,25 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
     confirms convergence, is then a plain integration. `guess`: Newton's start (cases I, II;
     default the family's interpolation), e.g. a sweep's extrapolation
     ([`antherjax.analysis.guesses.swept_guess`][]). `jacobians`: the family's
-    [`SampleJacobians`][antherjax.analysis.family.SampleJacobians], or None; given, Newton is
-    preceded by the chord iteration on their interpolation at λ0⁺
-    ([`antherjax.solvers.implicit.implicit_root`][] `jac0`): one plain integration a step
-    (3-6 steps, and one more at the answer), where a Newton step is a forward-mode pass of
-    3-7 times that cost; the same root, found closer (1.6× faster in case I, measured).
+    [`SampleJacobians`][antherjax.analysis.family.SampleJacobians], or None; given, the
+    default guess is the cubic Hermite interpolation through the samples and their slopes
+    ([`antherjax.analysis.guesses.hermite_case_ii_guess`][]: ≈ 1e-5 from the root where the
+    linear one is ≈ 2e-3), and Newton is preceded by the chord iteration on the samples'
+    Jacobians interpolated at λ0⁺ ([`antherjax.solvers.implicit.implicit_root`][] `jac0`):
+    one plain integration a step (3-4 in case II, 4-6 in case I), where a Newton step is a
+    forward-mode pass of 3-7 times that cost. `fallback`: whether Newton (from the family's
+    linear guess) follows, in the same program, a chord that stops short; a single call on
+    the host runs it as a second program instead (`fallback=False`; see `WarmPath`).
 
     **Returns:** the fields of an [`antherjax.Equilibrium`][] but `result`, and Newton's
     convergence flag.
     """
     static = (formulation, numerics)
     if case == 1:
-        m0, force, sc, tip, conv = _case_i(p, branches, static, True, guess, jacobians)
+        m0, force, sc, tip, conv = _case_i(p, branches, static, True, guess, jacobians, fallback)
     elif case == 2:
-        m0, force, sc, tip, conv = _case_ii(p, branches, static, True, guess, jacobians)
+        m0, force, sc, tip, conv = _case_ii(p, branches, static, True, guess, jacobians,
+                                            fallback)
     else:
         m0, force, sc, tip, conv = _case_iii(p, static)
     return _fields(p, jnp.asarray(case), m0, force, sc, tip), conv
@@ -289,18 +300,19 @@ _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 
 
 
 def checked_case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
-                           guess=None, jacobians=None):
+                           guess=None, jacobians=None, fallback: bool = True):
     """`case_of_vector`, and beside its fields what the host's result code reads, packed in
     one vector (Newton's flag, F, s_c, θ at the tip, the branches' `ok` and `always_open`):
     one device-to-host copy instead of six (≈ 40 µs of a ≈ 0.7 ms call)."""
-    fields, conv = case_of_vector(p, branches, formulation, numerics, case, guess, jacobians)
+    fields, conv = case_of_vector(p, branches, formulation, numerics, case, guess, jacobians,
+                                  fallback)
     checks = jnp.stack([conv, fields["contact_force"], fields["contact_s"], fields["tip"][2],
                         branches.ok.astype(conv.dtype), branches.always_open.astype(conv.dtype)])
     return fields, checks
 
 
 #: A concrete call whose closed family is known (cached, or given) runs only its case.
-_solve_case = Program("equilibrium-case", checked_case_of_vector, static_argnums=(2, 3, 4))
+_solve_case = Program("equilibrium-case", checked_case_of_vector, static_argnums=(2, 3, 4, 7))
 
 
 def host_result(p, lam_plus, branches, case, conv, fields):
@@ -313,20 +325,71 @@ def host_result(p, lam_plus, branches, case, conv, fields):
     ))
 
 
-def _solve_known_case(p, branches, params, path, numerics):
-    """The fields of a concrete equilibrium whose `branches` are concrete: the case chosen on
-    the host, its solve compiled alone (from the family's Jacobians), the result code
-    computed on the host."""
-    lam_plus = float(p[rod.LAMBDA_PLUS])
-    case = int(select_case(branches, lam_plus, path, xp=np))
-    jacobians = family_jacobians(params, numerics, branches) if case != 3 else None
-    fields, checks = _solve_case(p, branches, params.formulation, numerics, case, None,
-                                 jacobians)
-    conv, force, contact_s, tip_angle, ok, always_open = np.asarray(checks).tolist()
-    fields["result"] = np.asarray(result_code(
-        np.asarray(p), lam_plus, bool(ok), bool(always_open), case, conv, force, contact_s,
-        tip_angle, xp=shooting.SCALARS))
-    return fields, branches.reason
+class WarmPath:
+    """What the concrete equilibria of one parameter set at one located closed family reuse
+    from call to call: the packed parameters but λ0⁺, the λ0⁺ that choose the case (Python
+    floats), and each case's program bound to the family's arrays
+    ([`antherjax.cache.Program.bind`][]). A call then fills in λ0⁺, chooses the case on the
+    host, runs that case alone, from the family's Jacobians (the chord iteration, without
+    Newton in the same program: if the chord stops short, Newton from the family's linear
+    guess runs as a second program, as the traced program would have run it), and computes
+    the result code on the host: ≈ 0.1-0.2 ms less than looking the family, its Jacobians
+    and the program up again in every call, and ≈ 0.2 ms less than a program that carries
+    the untaken Newton branch (`benchmarks/bench_public.py`'s same-parameter row)."""
+
+    def __init__(self, params: AntherParams, numerics: Numerics, branches: ClosedBranches):
+        self.params, self.numerics, self.branches = params, numerics, branches
+        self.template = params.to_vector(0.0)
+        self.bounds = tuple(float(b) for b in case_bounds(branches, np))
+        self.reason = branches.reason
+        self._calls: dict = {}
+
+    def fields(self, lam_plus: float, path: str):
+        """The fields of the equilibrium at the Python float `lam_plus`, and the family's
+        reason code."""
+        case = case_between(self.bounds, lam_plus, path, shooting.SCALARS)
+        p = self.template.copy()
+        p[rod.LAMBDA_PLUS] = lam_plus
+        fields, checks = self._run(case, case != 3, p)
+        if checks[0] == 0 and case != 3:  # the chord stopped short: Newton, a program apart
+            fields, checks = self._run(case, False, p)
+        conv, force, contact_s, tip_angle, ok, always_open = checks
+        fields["result"] = np.asarray(result_code(
+            p, lam_plus, bool(ok), bool(always_open), case, conv, force, contact_s,
+            tip_angle, xp=shooting.SCALARS))
+        return fields, self.reason
+
+    def _run(self, case, chord, p):
+        bound = self._calls.get((case, chord))
+        if bound is None:
+            bound = self._calls[case, chord] = self._bind(case, chord)
+        fields, checks = bound[0](p, *bound[1])
+        return fields, np.asarray(checks).tolist()
+
+    def _bind(self, case, chord):
+        # Without the chord (case III, or Newton after a chord that stopped short) no
+        # Jacobians: an open wall never locates them.
+        jacobians = (family_jacobians(self.params, self.numerics, self.branches)
+                     if chord else None)
+        call, leaves = _solve_case.bind(self.template, self.branches, self.params.formulation,
+                                        self.numerics, case, None, jacobians, False)
+        return call, leaves[1:]  # the first leaf is the parameter vector
+
+
+_warm_paths: collections.OrderedDict = collections.OrderedDict()
+
+
+def warm_path(params: AntherParams, numerics: Numerics, branches: ClosedBranches,
+              key=None) -> WarmPath:
+    """The [`WarmPath`][antherjax.analysis.equilibrium.WarmPath] of concrete `params` at their
+    concrete `branches` (kept per parameter set, numerics and export folder, and rebuilt for
+    another family object); `key`: `params`' `family_key`, if known."""
+    key = (family_key(params, numerics) if key is None else key, export_dir())
+    warm = _warm_paths.get(key)
+    if warm is None or warm.branches is not branches:
+        warm = WarmPath(params, numerics, branches)
+        remember(_warm_paths, key, warm)
+    return warm
 
 
 #: Branch-location failures of the coarse scan that the full `locate` may still trace.
@@ -382,25 +445,39 @@ def equilibrium(
     if path not in ("dehydration", "rehydration"):
         raise ParameterError(f"path must be 'dehydration' or 'rehydration', got {path!r}")
     _check_lambda_plus(lambda_plus)
+    branches = _branches_of(transitions)
+    key = family_key(params, numerics)
+    if key is not None and not isinstance(lambda_plus, jax.core.Tracer):
+        # A parameter set met before has its closed family cached: the warm path.
+        if branches is None:
+            branches = cached_family(key)
+        if branches is not None and is_concrete(branches.opening):
+            fields, reason = warm_path(params, numerics, branches, key).fields(
+                float(lambda_plus), path)
+            return _checked(assemble(params, numerics, fields), reason, path, throw)
     # Through the class: a bound method of an equinox Module is built as a Module (~30 µs).
     p = AntherParams.to_vector(params, lambda_plus)
-    branches = _branches_of(transitions)
     if branches is None:
-        # A parameter set met before has its closed family cached; a new one gets only what
-        # this λ0⁺ needs (located inside the compiled solve).
+        # A new parameter set gets only what this λ0⁺ needs (located inside the compiled
+        # solve); one met once before is located now, whole, and cached.
         branches = closed_family(params, numerics)
     # Concrete calls retry a failed coarse scan on the host with the whole family (compiled
     # only if ever needed); traced calls carry that fallback inside the program.
     concrete = is_concrete(p)
     if concrete and branches is not None and is_concrete(branches.opening):
-        fields, reason = _solve_known_case(p, branches, params, path, numerics)
+        fields, reason = warm_path(params, numerics, branches, key).fields(
+            float(p[rod.LAMBDA_PLUS]), path)
     else:
         fields, reason = _solve(p, branches, params.formulation, path, numerics, not concrete)
     if (branches is None and concrete and int(fields["result"]) == 2
             and int(reason) in _SCAN_FAILURES):
         branches = closed_family(params, numerics, force=True)
-        fields, reason = _solve_known_case(p, branches, params, path, numerics)
-    eq = assemble(params, numerics, fields)
+        fields, reason = warm_path(params, numerics, branches, key).fields(
+            float(p[rod.LAMBDA_PLUS]), path)
+    return _checked(assemble(params, numerics, fields), reason, path, throw)
+
+
+def _checked(eq: Equilibrium, reason, path: str, throw: bool) -> Equilibrium:
     if throw:
         if is_concrete(eq.result):
             code = int(eq.result)

@@ -27,7 +27,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float
 
 from ..cache import program
 from ..model import rod
@@ -35,6 +35,7 @@ from ..model.params import FIELDS, AntherParams, is_concrete
 from ..solvers import shooting
 from ..solvers.numerics import GUESS_NUMERICS, Numerics
 from .branches import ClosedBranches, locate
+from .guesses import case_i_unknowns, hermite_trusted, stable_samples
 
 #: Families kept, and parameter sets remembered as seen once.
 CACHE_SIZE = 64
@@ -45,13 +46,29 @@ _jacobians: collections.OrderedDict = collections.OrderedDict()
 
 class SampleJacobians(eqx.Module):
     r"""The shooting Jacobians at the samples of a
-    [`ClosedBranches`][antherjax.analysis.branches.ClosedBranches]:
-    $\partial(x(1), m(1))/\partial(m_0, F)$ at each row of `case_ii`, and
-    $\partial(x, \theta - 3\pi/2, m)(s_c)/\partial(m_0, F, s_c)$ at each row of `case_i`
-    (its contact point from `contact`), each at the sample's own λ0⁺."""
+    [`ClosedBranches`][antherjax.analysis.branches.ClosedBranches], and the branch's slopes
+    there.
+
+    **Fields:**
+
+    - `case_ii`: $J = \partial(x(1), m(1))/\partial(m_0, F)$ at each row of `case_ii`;
+    - `case_i`: $J = \partial(x, \theta - 3\pi/2, m)(s_c)/\partial(m_0, F, s_c)$ at each row
+      of `case_i` (its contact point from `contact`);
+    - `case_ii_slope`, `case_i_slope`: $du/d\lambda_0^+ = -J^{-1}\,\partial R/\partial
+      \lambda_0^+$ there (the implicit function theorem along the branch), for the cubic
+      Hermite guesses ([`antherjax.analysis.guesses.hermite_case_ii_guess`][]);
+    - `case_ii_trusted`, `case_i_trusted`: whether those guesses are trusted on the interval
+      from each sample to the next ([`antherjax.analysis.guesses.hermite_trusted`][]; case II
+      only on the stable segment).
+
+    Each at the sample's own λ0⁺."""
 
     case_ii: Float[Array, "n2 2 2"]
     case_i: Float[Array, "n1 3 3"]
+    case_ii_slope: Float[Array, "n2 2"]
+    case_i_slope: Float[Array, "n1 3"]
+    case_ii_trusted: Bool[Array, " n2"]
+    case_i_trusted: Bool[Array, " n1"]
 
 
 @program("family", static_argnums=(1,))
@@ -71,11 +88,20 @@ def family_key(params: AntherParams, numerics: Numerics):
     return (params.formulation, numerics, fields)
 
 
-def _remember(table, key, value, size=CACHE_SIZE):
+def remember(table, key, value, size=CACHE_SIZE):
+    """Put `value` in the least-recently-used `table` of at most `size` entries."""
     table[key] = value
     table.move_to_end(key)
     while len(table) > size:
         table.popitem(last=False)
+
+
+def cached_family(key) -> ClosedBranches | None:
+    """The family cached under `key` (a `family_key`), or None; locates nothing."""
+    branches = _families.get(key)
+    if branches is not None:
+        _families.move_to_end(key)
+    return branches
 
 
 def closed_family(params: AntherParams, numerics: Numerics, *, force: bool = False):
@@ -99,7 +125,7 @@ def closed_family(params: AntherParams, numerics: Numerics, *, force: bool = Fal
         _families.move_to_end(key)
         return _families[key]
     if not force and key not in _seen:
-        _remember(_seen, key, True, 4 * CACHE_SIZE)
+        remember(_seen, key, True, 4 * CACHE_SIZE)
         return None
     # Concrete parameters inside someone's `jax.jit` (over λ0⁺, say): locate now, on the host,
     # rather than stage the location into their program, whose tracers must never be cached.
@@ -107,7 +133,7 @@ def closed_family(params: AntherParams, numerics: Numerics, *, force: bool = Fal
         branches = _locate(np.asarray(params.to_vector(0.0)), (params.formulation, numerics))
     if not is_concrete(branches.fold):
         return branches
-    _remember(_families, key, branches)
+    remember(_families, key, branches)
     _seen.pop(key, None)
     return branches
 
@@ -119,13 +145,25 @@ def _sample_jacobians(p, branches: ClosedBranches, formulation: str) -> SampleJa
     static = (formulation, GUESS_NUMERICS)
 
     def at(fn, u, lam):
-        q = p.at[rod.LAMBDA_PLUS].set(lam)
-        return jax.jacfwd(lambda v: fn(v, q, static)[0])(u)
+        def residual(v, lam_plus):
+            return fn(v, p.at[rod.LAMBDA_PLUS].set(lam_plus), static)[0]
 
-    case_ii = jax.vmap(lambda r: at(shooting.case_ii, r[:2], r[2]))(branches.case_ii)
-    u_i = jnp.concatenate([branches.case_i[:, :2], branches.contact[:, None]], axis=1)
-    case_i = jax.vmap(lambda u, lam: at(shooting.case_i, u, lam))(u_i, branches.case_i[:, 2])
-    return SampleJacobians(case_ii=case_ii, case_i=case_i)
+        # One forward-mode pass with a tangent per unknown and one for λ0⁺.
+        jac, d_lam = jax.jacfwd(residual, argnums=(0, 1))(u, lam)
+        return jac, -jnp.linalg.solve(jac, d_lam)
+
+    case_ii, slope_ii = jax.vmap(lambda r: at(shooting.case_ii, r[:2], r[2]))(branches.case_ii)
+    u_i = case_i_unknowns(branches)
+    case_i, slope_i = jax.vmap(lambda u, lam: at(shooting.case_i, u, lam))(
+        u_i, branches.case_i[:, 2])
+    xp, before, _ = stable_samples(branches)
+    # Case II's intervals between two samples of the stable segment only.
+    trusted_ii = (hermite_trusted(xp, branches.case_ii[:, :2], slope_ii)
+                  & jnp.concatenate([before[1:], jnp.zeros((1,), bool)]))
+    trusted_i = hermite_trusted(branches.case_i[:, 2], u_i, slope_i)
+    return SampleJacobians(case_ii=case_ii, case_i=case_i, case_ii_slope=slope_ii,
+                           case_i_slope=slope_i, case_ii_trusted=trusted_ii,
+                           case_i_trusted=trusted_i)
 
 
 def family_jacobians(params: AntherParams, numerics: Numerics,
@@ -142,7 +180,7 @@ def family_jacobians(params: AntherParams, numerics: Numerics,
         return hit[1]
     with jax.ensure_compile_time_eval():
         jacs = _sample_jacobians(np.asarray(params.to_vector(0.0)), branches, params.formulation)
-    _remember(_jacobians, key, (branches, jacs))
+    remember(_jacobians, key, (branches, jacs))
     return jacs
 
 

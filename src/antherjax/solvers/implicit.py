@@ -27,7 +27,7 @@ import optimistix as optx
 from .newton import CHORD_STEPS, chord_solve, newton_solve
 
 
-def implicit_root(fn, static, u0, p, *, chord: bool = False, jac0=None):
+def implicit_root(fn, static, u0, p, *, chord: bool = False, jac0=None, fallback: bool = True):
     r"""Solve `fn(u, p, static)[0] = 0` for `u` by Newton's method from `u0`.
 
     **Arguments:**
@@ -46,13 +46,18 @@ def implicit_root(fn, static, u0, p, *, chord: bool = False, jac0=None):
       step) and only if that stops short falls back on Newton from `u0`, so the root found
       from `u0` is the same; a `jac0` with a NaN skips the chord. For solves that are not
       `vmap`ped (the fallback is a `lax.cond`).
+    - `fallback`: with `jac0`, whether Newton runs where the chord stops short. A caller on
+      the host that reads `converged` anyway may rather run Newton in a second program
+      (`fallback=False`): XLA's CPU runtime runs a program with the untaken Newton branch
+      ≈ 0.2 ms slower than the chord alone (wild type, case II; an integration costs
+      ≈ 0.05 ms).
 
     **Returns:** `(u, outputs, residual, converged)`; `converged` is a float 0/1 that is 1
     only if the chord or Newton reported success and every residual and output is finite.
     """
     if jac0 is None:
         return _implicit_root(fn, static, chord, u0, p)
-    return _implicit_root_from(fn, static, chord, u0, p, jax.lax.stop_gradient(jac0))
+    return _implicit_root_from(fn, static, chord, fallback, u0, p, jax.lax.stop_gradient(jac0))
 
 
 def _newton(fn, static, chord, u0, p):
@@ -74,14 +79,16 @@ def _implicit_root(fn, static, chord, u0, p):
     return _checked(*_newton(fn, static, chord, jax.lax.stop_gradient(u0), p))
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _implicit_root_from(fn, static, chord, u0, p, jac0):
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2, 3))
+def _implicit_root_from(fn, static, chord, fallback, u0, p, jac0):
     numerics = static[-1]
     u0 = jax.lax.stop_gradient(u0)
     # `max_newton` caps the chord too: a starved solve (max_newton=1) must still fail.
     u, res, out, ok = chord_solve(lambda u, args: fn(u, args, static), u0, p, jac0,
                                   tol=numerics.newton_tol,
                                   max_steps=min(CHORD_STEPS, numerics.max_newton))
+    if not fallback:
+        return _checked(u, out, res, ok)
     return _checked(*jax.lax.cond(ok, lambda: (u, out, res, ok),
                                   lambda: _newton(fn, static, chord, u0, p)))
 
@@ -105,6 +112,7 @@ def _implicit_root_jvp(fn, static, chord, primals, tangents):
 
 
 @_implicit_root_from.defjvp
-def _implicit_root_from_jvp(fn, static, chord, primals, tangents):
-    return _tangent(lambda u0, p, jac0: _implicit_root_from(fn, static, chord, u0, p, jac0),
-                    fn, static, primals, tangents)
+def _implicit_root_from_jvp(fn, static, chord, fallback, primals, tangents):
+    return _tangent(
+        lambda u0, p, jac0: _implicit_root_from(fn, static, chord, fallback, u0, p, jac0),
+        fn, static, primals, tangents)

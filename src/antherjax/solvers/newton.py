@@ -29,10 +29,9 @@ $$u_{k+1} = u_k - J_0^{-1} R(u_k),$$
 one plain integration a step. It converges linearly, at the rate
 $\rho \approx \|I - J_0^{-1}J(u^*)\|$, so it stops on the error the rate implies,
 $|\Delta u_k|/(1 - \rho_k) < \mathrm{tol}\,(1 + |u_k|)$ with
-$\rho_k = |\Delta u_k|/|\Delta u_{k-1}|$, and on $|R(u_k)| < \mathrm{tol}$; it returns
-$u_{k+1}$, evaluated once more (so its residual and end state are its own, and must be below
-tol too). It gives up (for the caller to fall back on Newton) as soon as a step contracts by
-less than `CHORD_RATE`.
+$\rho_k = |\Delta u_k|/|\Delta u_{k-1}|$, and on $|R(u_k)| < \mathrm{tol}$, and returns
+$u_k$ with its own residual and end state. It gives up (for the caller to fall back on
+Newton) as soon as a step contracts by less than `CHORD_RATE`.
 """
 
 from __future__ import annotations
@@ -133,7 +132,7 @@ class ForwardNewton(optx.AbstractRootFinder):
 #: The slowest contraction `chord_solve` accepts, and its most steps: Newton from the same
 #: guess costs 2-3 forward-mode passes of ≈ 3-7 plain integrations each, so a chord slower
 #: than this would cost more than it saves (interpolated family Jacobians contract by
-#: 0.01-0.1 a step: 3-6 steps from a family guess).
+#: 2e-3-1e-2 a step: 3-6 steps from a family guess).
 CHORD_RATE = 0.3
 CHORD_STEPS = 10
 
@@ -142,14 +141,13 @@ def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = 
     r"""The chord iteration $u_{k+1} = u_k - J_0^{-1}R(u_k)$ with the fixed Jacobian `jac`
     (module docstring). A `jac` that is not finite means "no chord": nothing is integrated.
 
-    **Returns:** `(u, residual, aux, ok)`: the iterate $u_{k+1}$ after the step that met the
-    stopping test, its residual and aux (one more integration), and whether the test was met
-    within `max_steps` without slowing below `CHORD_RATE` and $|R(u_{k+1})| <$ `tol`. Why
-    $u_{k+1}$, not the last iterate whose step was computed, as `ForwardNewton` returns: a
-    chord's last step leaves an error $\le \rho|\Delta u_k|/(1-\rho)$ (≈ 1e-13) where
-    $u_k$'s is $|\Delta u_k|$ (up to tol), while a Newton iterate's is already
-    quadratically small. A failed chord returns its last evaluated iterate, with its
-    residual and aux.
+    **Returns:** `(u, residual, aux, ok)`: the iterate $u_k$ whose step met the stopping
+    test, with its residual and aux (already evaluated: the test needs $R(u_k)$), and whether
+    the test was met within `max_steps` without slowing below `CHORD_RATE`. Its error is at
+    most $|\Delta u_k|/(1 - \rho_k) <$ tol $(1 + |u_k|)$, as a Newton iterate's is within tol:
+    returning $u_{k+1}$ instead would be ~ρ closer (1e-13) but cost one more integration to
+    evaluate it, for digits the integration (error ~1e-11) does not have. A failed chord
+    returns its last evaluated iterate, with its residual and aux.
     """
     usable = jnp.all(jnp.isfinite(jac))
     aux_struct = jax.eval_shape(lambda u: fn(u, args)[1], u0)
@@ -178,14 +176,9 @@ def chord_solve(fn, u0, args: PyTree[Any], jac, *, tol: float, max_steps: int = 
     zeros = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), aux_struct)
     init = (u0, u0, jnp.full_like(u0, jnp.inf), jnp.full(jac.shape[:1], jnp.inf, u0.dtype),
             zeros, jnp.array(0), jnp.array(jnp.inf), jnp.array(False))
-    u_next, u, du, r, aux, k, rate, _ = jax.lax.while_loop(cond, body, init)
-    ok = usable & (k > 0) & met(u, du, r, rate) & jnp.all(jnp.isfinite(u_next))
-    # One more evaluation, at the iterate returned, so that its residual and aux are its own
-    # (only when it is returned: a failed chord hands over to Newton at once).
-    r, aux = jax.lax.cond(ok, lambda: fn(u_next, args), lambda: (r, aux))
-    evaluated = jnp.where(ok, u_next, u)
-    ok = ok & (jnp.max(jnp.abs(r)) < tol) & jnp.all(jnp.isfinite(r))
-    return evaluated, r, aux, ok
+    _, u, du, r, aux, k, rate, _ = jax.lax.while_loop(cond, body, init)
+    ok = usable & (k > 0) & met(u, du, r, rate)
+    return u, r, aux, ok
 
 
 def newton_solve(fn, u0, args: PyTree[Any], *, tol: float, max_steps: int, chord: bool = False):

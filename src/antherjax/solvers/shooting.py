@@ -90,7 +90,8 @@ def boundary_residual(case: str, end):
 
 
 class ScalarOps:
-    """The array functions `inadmissibility` and the equilibrium's result code use, on Python
+    """The array functions `inadmissibility`, the equilibrium's result code and its case choice
+    use, on Python
     scalars (`xp=SCALARS`): one concrete solve decides on the host in a few µs, where NumPy's
     0-d arrays took ≈ 45 µs of a ≈ 0.7 ms call. The same expressions, so the same decision."""
 
@@ -101,6 +102,10 @@ class ScalarOps:
     @staticmethod
     def select(conditions, values, default):
         return next((v for c, v in zip(conditions, values) if c), default)
+
+    @staticmethod
+    def where(condition, x, y):
+        return x if condition else y
 
 
 SCALARS = ScalarOps()
