@@ -384,7 +384,10 @@ def warm_path(params: AntherParams, numerics: Numerics, branches: ClosedBranches
     """The [`WarmPath`][antherjax.analysis.equilibrium.WarmPath] of concrete `params` at their
     concrete `branches` (kept per parameter set, numerics and export folder, and rebuilt for
     another family object); `key`: `params`' `family_key`, if known."""
-    key = (family_key(params, numerics) if key is None else key, export_dir())
+    key = family_key(params, numerics) if key is None else key
+    if key is None:  # no one parameter set to keep it for
+        return WarmPath(params, numerics, branches)
+    key = (key, export_dir())
     warm = _warm_paths.get(key)
     if warm is None or warm.branches is not branches:
         warm = WarmPath(params, numerics, branches)
