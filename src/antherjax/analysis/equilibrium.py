@@ -334,8 +334,9 @@ class WarmPath:
     Newton in the same program: if the chord stops short, Newton from the family's linear
     guess runs as a second program, as the traced program would have run it), and computes
     the result code on the host: ≈ 0.1-0.2 ms less than looking the family, its Jacobians
-    and the program up again in every call, and ≈ 0.2 ms less than a program that carries
-    the untaken Newton branch (`benchmarks/bench_public.py`'s same-parameter row)."""
+    and the program up again in every call (a one-off A/B, docs/performance.md), and
+    ≈ 0.2 ms less than a program that carries the untaken Newton branch
+    (`benchmarks/bench_case_program.py`)."""
 
     def __init__(self, params: AntherParams, numerics: Numerics, branches: ClosedBranches):
         self.params, self.numerics, self.branches = params, numerics, branches

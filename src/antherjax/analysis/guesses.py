@@ -44,12 +44,12 @@ def hermite_case_ii_guess(branches: ClosedBranches, jacobians, lam_plus):
     $[\lambda_j, \lambda_{j+1}]$, with $h = \lambda_{j+1} - \lambda_j$ and
     $t = (\lambda_0^+ - \lambda_j)/h$,
 
-    $$u pprox (2t^3 - 3t^2 + 1)\,u_j + (t^3 - 2t^2 + t)\,h u'_j + (3t^2 - 2t^3)\,u_{j+1}
+    $$u \approx (2t^3 - 3t^2 + 1)\,u_j + (t^3 - 2t^2 + t)\,h u'_j + (3t^2 - 2t^3)\,u_{j+1}
       + (t^3 - t^2)\,h u'_{j+1}.$$
 
     Its error is $O(h^4)$ where the linear interpolation's is $O(h^2)$: on the wild type
-    2e-8-6e-5 against 8e-5-7e-3 (relative to $1 + |u|$), which saves the chord iteration a
-    step or two. Outside the stable samples (beside the fold, past the last sample), and on
+    1.8e-6-6.5e-5 against 9.5e-4-7.4e-3 over 21 λ0⁺ (`benchmarks/bench_case_program.py`),
+    which saves the chord iteration a step or two. Outside the stable samples (beside the fold, past the last sample), and on
     an interval the family did not trust (`hermite_trusted`), it is `stable_case_ii_guess`."""
     xp, _, last = stable_samples(branches)
     j = _interval(lam_plus, xp, last)
@@ -63,7 +63,8 @@ def hermite_case_ii_guess(branches: ClosedBranches, jacobians, lam_plus):
 def hermite_case_i_guess(branches: ClosedBranches, jacobians, lam_plus):
     """(m0, F, s_c) on the case I branch by cubic Hermite interpolation in λ0⁺, as
     `hermite_case_ii_guess` (on the wild type 1.5e-7-6.9e-5 against 3.1e-4-2.6e-2 for
-    `case_i_guess`, which it falls back on)."""
+    `case_i_guess`, which it falls back on, relative to $1 + |u|$ at 12 λ0⁺ in 1.70-2.30:
+    a one-off probe)."""
     xp = branches.case_i[:, 2]
     j = _interval(lam_plus, xp, xp.shape[0] - 1)
     use = (lam_plus >= xp[0]) & (lam_plus <= xp[-1]) & jacobians.case_i_trusted[j]

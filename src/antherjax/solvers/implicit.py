@@ -49,8 +49,8 @@ def implicit_root(fn, static, u0, p, *, chord: bool = False, jac0=None, fallback
     - `fallback`: with `jac0`, whether Newton runs where the chord stops short. A caller on
       the host that reads `converged` anyway may rather run Newton in a second program
       (`fallback=False`): XLA's CPU runtime runs a program with the untaken Newton branch
-      ≈ 0.2 ms slower than the chord alone (wild type, case II; an integration costs
-      ≈ 0.05 ms).
+      ≈ 0.2 ms slower than the chord alone (wild type, case II: 0.33 against 0.16 ms,
+      `benchmarks/bench_case_program.py`; an integration costs ≈ 0.05-0.07 ms).
 
     **Returns:** `(u, outputs, residual, converged)`; `converged` is a float 0/1 that is 1
     only if the chord or Newton reported success and every residual and output is finite.

@@ -90,10 +90,10 @@ def boundary_residual(case: str, end):
 
 
 class ScalarOps:
-    """The array functions `inadmissibility`, the equilibrium's result code and its case choice
-    use, on Python
-    scalars (`xp=SCALARS`): one concrete solve decides on the host in a few µs, where NumPy's
-    0-d arrays took ≈ 45 µs of a ≈ 0.7 ms call. The same expressions, so the same decision."""
+    """The array functions `inadmissibility`, the equilibrium's result code and its case
+    choice use, on Python scalars (`xp=SCALARS`): one concrete solve decides on the host in a
+    few µs, where NumPy's 0-d arrays took ≈ 45 µs of a ≈ 0.7 ms call. The same expressions,
+    so the same decision."""
 
     isfinite = staticmethod(math.isfinite)
     isnan = staticmethod(math.isnan)
