@@ -222,3 +222,20 @@ def test_a_cached_familys_warm_path_is_kept_and_rebuilt_for_another_family(lily)
     aj.equilibrium(lily, 1.6)
     aj.equilibrium(lily, 1.6)
     assert E._warm_paths[key] is not warm
+
+
+def test_the_warm_path_takes_parameters_held_as_jax_arrays(lily):
+    """A parameter set whose fields are concrete jax arrays (set by `eqx.tree_at`, as the fit
+    layer does) packs to a jax vector; its warm calls fill λ0⁺ into a NumPy copy."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from antherjax.analysis import family
+
+    family.clear_cache()
+    held = eqx.tree_at(lambda q: q.phi, lily, jnp.float64(float(lily.phi)))
+    assert isinstance(held.to_vector(1.6), jax.Array)
+    reference = float(aj.equilibrium(lily, 1.6).contact_force)
+    for _ in range(3):  # the first locates a little, the second the family, the third is warm
+        assert float(aj.equilibrium(held, 1.6).contact_force) == pytest.approx(reference,
+                                                                              rel=1e-9)

@@ -340,7 +340,8 @@ class WarmPath:
 
     def __init__(self, params: AntherParams, numerics: Numerics, branches: ClosedBranches):
         self.params, self.numerics, self.branches = params, numerics, branches
-        self.template = params.to_vector(0.0)
+        # NumPy even for fields that are concrete jax arrays (e.g. set by `eqx.tree_at`).
+        self.template = np.array(params.to_vector(0.0), dtype=np.float64)
         self.bounds = tuple(float(b) for b in case_bounds(branches, np))
         self.reason = branches.reason
         self._calls: dict = {}
