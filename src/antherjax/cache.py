@@ -186,7 +186,7 @@ class Program:
         folder = export_dir()
         if folder is None:
             return self.jitted(*args)
-        call, leaves = self._resolve(folder, args)
+        call, leaves = self._resolve(folder, len(args), *self._split(args))
         return self.jitted(*args) if call is None else call(*leaves)
 
     def bind(self, *args):
@@ -196,22 +196,26 @@ class Program:
         equilibria), without flattening and looking it up again on every call
         (≈ 30 µs). `leaves` are the flat dynamic arguments, in `jax.tree_util` order."""
         folder = export_dir()
-        call, leaves = (None, None) if folder is None else self._resolve(folder, args)
-        if call is not None:
-            return call, leaves
-        statics = tuple(args[i] for i in self.static_argnums)
-        dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
-        leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+        statics, treedef, leaves = self._split(args)
         n = len(args)
+        if folder is not None:
+            call, exported_leaves = self._resolve(folder, n, statics, treedef, leaves)
+            if call is not None:
+                return call, exported_leaves
         return (lambda *values: self.jitted(*self._arguments(statics, treedef, n, values)),
                 leaves)
 
-    def _resolve(self, folder, args):
-        """The exported call for these concrete `args` and their flat dynamic leaves, or
-        `(None, None)` where the jit must run (traced arguments, or no export)."""
+    def _split(self, args):
+        """The static arguments, and the tree structure and leaves of the dynamic ones."""
         statics = tuple(args[i] for i in self.static_argnums)
         dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
         leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+        return statics, treedef, leaves
+
+    def _resolve(self, folder, n, statics, treedef, leaves):
+        """The exported call for these concrete arguments (`n` of them, split by `_split`)
+        and the leaves to call it with, or `(None, None)` where the jit must run (traced
+        arguments, or no export)."""
         traced = any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
         if traced and not (self.reverse and eager_reverse(leaves)):
             return None, None
@@ -228,7 +232,7 @@ class Program:
                 call = self._calls.get(key)
                 if call is None:
                     call = self._calls[key] = self._prepare(folder, statics, treedef, avals,
-                                                            len(args), vjp=traced)
+                                                            n, vjp=traced)
         return (None, None) if call is False else (call, leaves)
 
     def _prepare(self, folder, statics, treedef, avals, n, vjp=False):

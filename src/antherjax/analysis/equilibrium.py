@@ -452,7 +452,7 @@ def equilibrium(
     _check_lambda_plus(lambda_plus)
     branches = _branches_of(transitions)
     key = family_key(params, numerics)
-    if key is not None and not isinstance(lambda_plus, jax.core.Tracer):
+    if key is not None and is_concrete(lambda_plus):
         # A parameter set met before has its closed family cached: the warm path.
         if branches is None:
             branches = cached_family(key)

@@ -49,8 +49,9 @@ def hermite_case_ii_guess(branches: ClosedBranches, jacobians, lam_plus):
 
     Its error is $O(h^4)$ where the linear interpolation's is $O(h^2)$: on the wild type
     1.8e-6-6.5e-5 against 9.5e-4-7.4e-3 over 21 λ0⁺ (`benchmarks/bench_case_program.py`),
-    which saves the chord iteration a step or two. Outside the stable samples (beside the fold, past the last sample), and on
-    an interval the family did not trust (`hermite_trusted`), it is `stable_case_ii_guess`."""
+    which saves the chord iteration a step or two. Outside the stable samples (beside the
+    fold, past the last sample), and on an interval the family did not trust
+    (`hermite_trusted`), it is `stable_case_ii_guess`."""
     xp, _, last = stable_samples(branches)
     j = _interval(lam_plus, xp, last)
     use = ((lam_plus >= xp[0]) & (lam_plus <= branches.case_ii[last, 2]) & (last > 0)
@@ -164,12 +165,7 @@ def _last_stable_sample(branches: ClosedBranches):
 
 def case_i_guess(branches: ClosedBranches, lam_plus):
     """(m0, F, s_c) on the case I branch by interpolation in λ0⁺."""
-    xp = branches.case_i[:, 2]
-    return jnp.stack([
-        jnp.interp(lam_plus, xp, branches.case_i[:, 0]),
-        jnp.interp(lam_plus, xp, branches.case_i[:, 1]),
-        jnp.interp(lam_plus, xp, branches.contact),
-    ])
+    return _interp_rows(lam_plus, branches.case_i[:, 2], case_i_unknowns(branches))
 
 
 #: Largest relative gap between a sweep's extrapolated guess, or a cubic Hermite one, and the
