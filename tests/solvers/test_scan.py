@@ -10,6 +10,7 @@ from antherjax.solvers import shooting
 from antherjax.solvers.implicit import implicit_root
 from antherjax.solvers.numerics import DEFAULT, integrate
 from antherjax.solvers.scan import (
+    FixedStep,
     bracket_root,
     branch_extremum,
     newton_jacobian,
@@ -64,14 +65,32 @@ def test_newton_jacobian_reports_failure():
     assert not bool(ok)
 
 
+def test_newton_jacobian_stops_on_its_predicted_error():
+    # From (0.5, 0.9) the steps are 0.11, 1.1e-2, 7.6e-5, 3.6e-9: after the fourth pass the
+    # contraction (5e-5) predicts the next step at ~1e-17, so u − Δu is returned unevaluated.
+    # Confirming it by a fifth pass, as the evaluated-iterate test alone would, is not needed.
+    # With `confirm` (adaptive numerics, and FixedStep(confirm=True)) it takes the fifth.
+    q, exact = jnp.array([0.6]), np.array([0.6, 0.8])
+    for confirm, fewest in ((False, 4), (True, 5)):
+        for passes in (fewest - 1, fewest):
+            numerics = FixedStep(newton_tol=1e-10, max_newton=passes, confirm=confirm)
+            u, _, ok = newton_jacobian(_branch, ("thin", numerics), jnp.array([0.5, 0.9]), q)
+            assert bool(ok) == (passes == fewest)
+        np.testing.assert_allclose(np.asarray(u), exact, atol=1e-15)
+
+
 def test_tangent_scan_follows_a_branch_with_its_tangent():
     coords = jnp.linspace(0.0, 0.9, 10)
-    us, dus, ok = tangent_scan(_branch, ("thin", DEFAULT), jnp.zeros(0), coords,
+    us, dus, jacs, ok = tangent_scan(_branch, ("thin", DEFAULT), jnp.zeros(0), coords,
                                jnp.array([0.0, 1.0]))
     assert bool(ok)
     c = np.asarray(coords)
     np.testing.assert_allclose(np.asarray(us[:, 1]), np.sqrt(1 - c**2), atol=1e-10)
     np.testing.assert_allclose(np.asarray(dus[:, 1]), -c / np.sqrt(1 - c**2), atol=1e-8)
+    # ∂R/∂u = [[2a, 2b], [1, 0]] at each sample, for a chord that starts from one.
+    exact = np.stack([np.stack([2 * c, 2 * np.sqrt(1 - c**2)], -1),
+                      np.broadcast_to([1.0, 0.0], (c.size, 2))], 1)
+    np.testing.assert_allclose(np.asarray(jacs), exact, atol=1e-8)
 
 
 def test_branch_extremum_then_one_step_with_better_numerics():

@@ -39,7 +39,7 @@ from ..solvers import shooting
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import Numerics
 from ..solvers.scan import (
-    FIXED_STEP, FixedStep, bracket_root, branch_extremum, contact_fixed, newton_jacobian,
+    FIXED_STEP, FixedStep, bracket_root, branch_extremum, contact_fixed,
     refine_extremum, secant_scan, tangent_scan, tip_angle_fixed,
 )
 
@@ -306,6 +306,26 @@ def _fold_from_samples(p, static, fixed_static, tip_angles, ii, k):
     return fold, trusted
 
 
+def refined_tangency(p, static, sample, jac):
+    r"""The tangency $\theta(1) = 3\pi/2$ with the numerics of `static`, from its fixed-step
+    `sample` and that sample's Jacobian `jac`.
+
+    The fixed-step Jacobian differs from the adaptive one by the RK4 error, ~1e-6 relative, so
+    the chord iteration with it ([`antherjax.solvers.newton.chord_solve`][]) contracts by about
+    that much a step: from a sample ~1e-5 off, two plain integrations instead of Newton's two
+    forward-mode passes (each ≈ 2× a plain one). Newton from the sample follows if the chord
+    stops short. The snap-through is this root's λ0⁺, so the chord step from the last
+    evaluated iterate is taken too (its residual is at hand: no integration), putting the
+    root ~ρ closer than the chord's stopping test (|Δu|/(1 − ρ) < tol) vouches for.
+
+    **Returns:** `(u, converged)`.
+    """
+    q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
+    u, _, res, ok = implicit_root(shooting.case_ii_at_tip_angle, static, sample, q_tan,
+                                  jac0=jac)
+    return u - jnp.linalg.solve(jac, res), ok > 0
+
+
 def _no_family(free, tip_angles, n_case_i):
     # No closed family (the free events say why, see `_assemble`): nothing to trace.
     nan = jnp.full((3,), jnp.nan)
@@ -353,12 +373,11 @@ def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I,
     family = (~free["never_closes"] & ~free["closed_at_start"] & free["tip_first"]
               & (free["ok_open"] > 0))
     tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
-    q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
 
     def traced():
         start = jnp.stack([0.0, 0.0, free["opening"]])
-        ii, _, ok_ii = tangent_scan(tip_angle_fixed, fixed_static, p, tip_angles, start)
-        u_tan, _, ok_tan = newton_jacobian(shooting.case_ii_at_tip_angle, static, ii[-1], q_tan)
+        ii, _, jacs, ok_ii = tangent_scan(tip_angle_fixed, fixed_static, p, tip_angles, start)
+        u_tan, ok_tan = refined_tangency(p, static, ii[-1], jacs[-1])
         moved = jnp.abs(u_tan - ii[-1])
         # λ0⁺'s own error, plus a share of (m0, F)'s so that an error that happens to be small in
         # λ0⁺ at the tangency does not vouch for the samples before it.
@@ -523,8 +542,9 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
         tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI,
                                   n_case_ii)
         start = jnp.stack([0.0, 0.0, free["opening"]])
-        ii, _, ok_ii = tangent_scan(tip_angle_fixed, (formulation, fixed), p, tip_angles, start)
-        u_tan, _, ok_tan = newton_jacobian(shooting.case_ii_at_tip_angle, static, ii[-1], q_tan)
+        ii, _, jacs, ok_ii = tangent_scan(tip_angle_fixed, (formulation, fixed), p, tip_angles,
+                                          start)
+        u_tan, ok_tan = refined_tangency(p, static, ii[-1], jacs[-1])
         moved = jnp.abs(u_tan - ii[-1])
         trusted = (ok_ii & ok_tan & (moved[2] + 1e-2 * jnp.max(moved[:2]) < NEAR_CHECK)
                    & jnp.all(jnp.isfinite(u_tan)))

@@ -32,13 +32,19 @@ class FixedStep(NamedTuple):
     """Fixed-step "numerics" for branch samples (the `static[-1]` of their residuals).
 
     **Arguments:** `steps` (RK4 steps over the wall), `newton_tol`, `max_newton` (as in
-    [`antherjax.Numerics`][]; read by [`antherjax.solvers.implicit.implicit_root`][]).
+    [`antherjax.Numerics`][]; read by [`antherjax.solvers.implicit.implicit_root`][]);
+    `confirm`: whether [`antherjax.solvers.scan.newton_jacobian`][] confirms a sample's last
+    Newton step by evaluating it (as it does for adaptive numerics), or returns it on its
+    predicted error (the default: samples are guesses, good to the RK4 error ~1e-7 at best,
+    so the confirming pass buys nothing; their tangents and Jacobians are then those of the
+    last evaluated iterate, one step of ≲ 1e-5 away).
     """
 
     steps: int = 32
     newton_tol: float = 1e-9
     max_newton: int = 20
     unroll: int = 1
+    confirm: bool = False
 
 
 FIXED_STEP = FixedStep()
@@ -97,10 +103,20 @@ def contact_fixed(u, q, static):
 def newton_jacobian(fn, static, u0, q):
     r"""Newton's method on `fn(u, q, static)[0] = 0` that also returns the Jacobian.
 
-    The same iteration and stopping rule as [`antherjax.solvers.newton.ForwardNewton`][]
-    (residual and Jacobian from one forward-mode pass; stop when $|\Delta u| <
-    \mathrm{tol}(1 + |u|)$ and $|R| < \mathrm{tol}$; the iterate returned is the last one whose
-    residual was evaluated), but the Jacobian $\partial_u R$ there comes back too: along a branch
+    The iteration of [`antherjax.solvers.newton.ForwardNewton`][] (residual and Jacobian from
+    one forward-mode pass), stopped by whichever test is met first:
+
+    - $|\Delta u_k| < \mathrm{tol}(1 + |u_k|)$ and $|R(u_k)| < \mathrm{tol}$: $u_k$ is
+      returned, the last iterate whose residual was evaluated;
+    - unless the numerics say `confirm` (adaptive [`antherjax.Numerics`][] always do; fixed-step
+      samples, `FixedStep`, by default do not): the step's contraction
+      $\rho_k = |\Delta u_k|/|\Delta u_{k-1}| < 1/2$ shows Newton in its quadratic regime,
+      where $|\Delta u_{k+1}| \approx \rho_k^2|\Delta u_k|$ (Deuflhard's a-posteriori
+      estimate); if $\rho_k^2|\Delta u_k|/(1 - \rho_k^2) < \mathrm{tol}(1 + |u_k|)$,
+      $u_{k+1} = u_k - \Delta u_k$ is returned unevaluated. On a branch sample that saves the
+      confirming pass (3 → 2 on case II, 4 → 3 on case I).
+
+    The Jacobian $\partial_u R$ at the last evaluated iterate comes back too: along a branch
     $R(u, c) = 0$ it gives the tangent $du/dc = -(\partial_u R)^{-1}\partial_c R$ for free,
     e.g. $d\lambda_0^+/d\theta(1)$ on case II, whose zero is the fold. Not differentiated
     (use [`antherjax.solvers.implicit.implicit_root`][] or `root_tangent` for that).
@@ -109,6 +125,7 @@ def newton_jacobian(fn, static, u0, q):
     """
     numerics = static[-1]
     tol = numerics.newton_tol
+    confirm = getattr(numerics, "confirm", True)
     u0 = jax.lax.stop_gradient(u0)
     q = jax.lax.stop_gradient(q)
 
@@ -117,22 +134,27 @@ def newton_jacobian(fn, static, u0, q):
         return res, res
 
     def body(carry):
-        u, _, _, k, _, _ = carry
+        u, _, _, k, _, _, step_prev = carry
         jac, res = jax.jacfwd(residual, has_aux=True)(u)
         diff = jnp.linalg.solve(jac, res)
         finite = jnp.all(jnp.isfinite(diff)) & jnp.all(jnp.isfinite(res))
-        small = (jnp.max(jnp.abs(diff) / (tol + tol * jnp.abs(u))) < 1) & (
-            jnp.max(jnp.abs(res)) < tol)
-        stop = small | ~finite
-        return jnp.where(stop, u, u - diff), res, jac, k + 1, stop, small & finite
+        scaled = jnp.max(jnp.abs(diff) / (1.0 + jnp.abs(u)))
+        step = jnp.max(jnp.abs(diff))
+        small = (scaled < tol) & (jnp.max(jnp.abs(res)) < tol)
+        rate = step / jnp.maximum(step_prev, 1e-300)
+        predicted = ((not confirm) & (k > 0) & (rate < 0.5)
+                     & (rate**2 * scaled < tol * (1.0 - rate**2)))
+        stop = small | predicted | ~finite
+        u_next = jnp.where(small | ~finite, u, u - diff)
+        return u_next, res, jac, k + 1, stop, (small | predicted) & finite, step
 
     def cond(carry):
         return ~carry[4] & (carry[3] < numerics.max_newton)
 
     n = u0.shape[0]
     init = (u0, jnp.zeros_like(u0), jnp.eye(n, dtype=u0.dtype), jnp.array(0), jnp.array(False),
-            jnp.array(False))
-    u, _, jac, _, _, ok = jax.lax.while_loop(cond, body, init)
+            jnp.array(False), jnp.array(jnp.inf, u0.dtype))
+    u, _, jac, _, _, ok, _ = jax.lax.while_loop(cond, body, init)
     return u, jac, ok
 
 
@@ -284,8 +306,10 @@ def tangent_scan(fn, static, q_base, coords, start):
     Euler's $u_0 + h\dot u_0$ for the first step. Solves are
     [`antherjax.solvers.scan.newton_jacobian`][] (guesses: not differentiated).
 
-    **Returns:** `(us, tangents, ok)`: the solutions, $du/dc$ at each, and whether every solve
-    converged; after the first failure the rows repeat the last good solution.
+    **Returns:** `(us, tangents, jacobians, ok)`: the solutions, $du/dc$ and $\partial_u R$
+    at each (a chord iteration with better numerics can start from the last:
+    [`antherjax.analysis.branches.locate_fast`][]), and whether every solve converged; after
+    the first failure the rows repeat the last good solution.
     """
     h = coords[1] - coords[0]
 
@@ -298,11 +322,11 @@ def tangent_scan(fn, static, q_base, coords, start):
         ok = ok_so_far & converged
         du = coordinate_tangent(jac)
         u, du = jnp.where(ok, u, prev), jnp.where(ok, du, dprev)
-        return (u, prev, du, ok, k + 1), (u, du)
+        return (u, prev, du, ok, k + 1), (u, du, jac)
 
     init = (start, start, jnp.zeros_like(start), jnp.array(True), jnp.array(0))
-    (_, _, _, ok, _), (us, dus) = jax.lax.scan(step, init, coords)
-    return us, dus, ok
+    (_, _, _, ok, _), (us, dus, jacs) = jax.lax.scan(step, init, coords)
+    return us, dus, jacs, ok
 
 
 def bracket_root(xs, values, i):
