@@ -13,6 +13,7 @@ from antherjax.solvers.scan import (
     FixedStep,
     bracket_root,
     branch_extremum,
+    lambda_fixed,
     newton_jacobian,
     refine_extremum,
     rk4_end,
@@ -131,3 +132,22 @@ def test_rk4_matches_the_adaptive_integration():
     assert bool(ok)
     np.testing.assert_allclose(np.asarray(fixed), np.asarray(exact), atol=1e-5)
     assert np.max(np.abs(np.asarray(fixed) - np.asarray(exact))) > 1e-12  # not the same method
+
+
+def test_fixed_step_case_i_at_lambda_converges_at_fourth_order():
+    # The fixed-step root of case I at λ0⁺ = 1.9 against the adaptive one: RK4's error falls
+    # 16-fold per halving of the step (measured 15.6 and 15.9).
+    import antherjax as aj
+
+    q = jnp.concatenate([jnp.asarray(aj.AntherParams.lily().to_vector(0.0)), jnp.array([1.9])])
+    u, _, _, ok = implicit_root(shooting.case_i_at_lambda, ("thin", DEFAULT),
+                                jnp.array([-0.7, 5.9, 0.7]), q)
+    assert float(ok) == 1.0
+    errors = []
+    for steps in (16, 32, 64):
+        v, _, ok_fixed = newton_jacobian(lambda_fixed, ("thin", FixedStep(steps=steps)), u, q)
+        assert bool(ok_fixed)
+        errors.append(float(jnp.max(jnp.abs(v - u))))
+    assert errors[1] < 1e-4
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 13.0 < coarse / fine < 19.0

@@ -39,7 +39,7 @@ from ..solvers import shooting
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import Numerics
 from ..solvers.scan import (
-    FIXED_STEP, FixedStep, bracket_root, branch_extremum, contact_fixed,
+    FIXED_STEP, FixedStep, bracket_root, branch_extremum, contact_fixed, lambda_fixed,
     refine_extremum, secant_scan, tangent_scan, tip_angle_fixed,
 )
 
@@ -498,7 +498,8 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     `BOUNDARY_MARGIN` is on the stable case II segment for sure, and only closer or above it is
     the fold refined. Only if λ0⁺
     selects case I is that branch followed, in λ0⁺ itself, from the tangency to λ0⁺ in
-    `n_case_i` points. If the coarse scan fails anywhere (large steps near a difficult
+    `n_case_i` fixed-step points (at most `CASE_I_STEPS` RK4 steps: guesses, as in
+    `locate_fast`). If the coarse scan fails anywhere (large steps near a difficult
     wall), the full [`antherjax.analysis.branches.locate`][] is run instead, so no case is
     chosen on a failed scan. With `fallback=False` that is left to the caller (the failed scan
     is reported in `ok` and `reason`): [`antherjax.equilibrium`][] then locates the whole
@@ -574,10 +575,12 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
 
     def with_case_i(b):
         # Continue case I in λ0⁺ itself, from the tangency (s_c = 1) to the requested λ0⁺: the
-        # last sample is the coarse answer, the best guess there is.
+        # last sample is the coarse answer, the best guess there is. Fixed-step samples, as
+        # `locate_fast` takes them: guesses decide nothing (3-4x cheaper than adaptive ones).
         lams = jnp.linspace(ii[-1, 2], lam_plus, n_case_i)
         start = jnp.stack([ii[-1, 0], ii[-1, 1], 1.0])
-        us, ok_i = secant_scan(shooting.case_i_at_lambda, coarse, p, lams, start)
+        case_i_static = (formulation, fixed._replace(steps=min(fixed.steps, CASE_I_STEPS)))
+        us, ok_i = secant_scan(lambda_fixed, case_i_static, p, lams, start, solve="newton")
         i_rows = jnp.stack([us[:, 0], us[:, 1], lams], axis=1)
         return _assemble(free, tip_angles, ii, ok_ii, us[:, 2], i_rows, ok_i, k_fold, fold,
                          has_fold, ok_fold)

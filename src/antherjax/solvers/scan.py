@@ -100,6 +100,13 @@ def contact_fixed(u, q, static):
     return shooting.boundary_residual("I", end), end
 
 
+def lambda_fixed(u, q, static):
+    """[`antherjax.solvers.shooting.case_i_at_lambda`][] with fixed-step integration:
+    unknowns (m0, F, s_c), λ0⁺ = q[8] prescribed."""
+    end = _shoot_fixed(_with_lambda(q, q[rod.N_PARAMS]), u[0], u[1], u[2], static)
+    return shooting.boundary_residual("I", end), end
+
+
 def newton_jacobian(fn, static, u0, q):
     r"""Newton's method on `fn(u, q, static)[0] = 0` that also returns the Jacobian.
 
