@@ -347,10 +347,11 @@ def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I,
     each solved with `fixed` (RK4 at equal steps, ~1e-7; `antherjax.solvers.scan`) instead of
     adaptive integration — 5–10× cheaper. Then, with the numerics of `static`:
 
-    - the **tangency** is one Newton solve from the last sample; how far it moves measures the
+    - the **tangency** is refined from the last sample by the chord iteration on that
+      sample's fixed-step Jacobian (`refined_tangency`); how far it moves measures the
       samples' error $e$;
     - the **fold**, if the samples have a maximum, is first located on the fixed-step branch
-      (secant on $g = d\lambda_0^+/d	heta(1)$, whose Jacobians the Newton solves give for free)
+      (secant on $g = d\lambda_0^+/d\theta(1)$, whose Jacobians the Newton solves give for free)
       and then corrected by one solve there: $\delta = -g/g'$ (`refine_extremum`). λ0⁺ is
       stationary at the fold, so its error is $O(\delta^2)$, and $(m_0, F)$ follow to
       $O(\delta^2)$ too.
