@@ -69,13 +69,18 @@ def test_a_chain_does_not_depend_on_the_chains_beside_it(density):
     # The two chains moved, and not in step.
     assert not np.array_equal(both.positions[0], both.positions[1])
     assert np.ptp(both.positions[0], axis=0).min() > 0
-    # The target acceptance rate reaches the adaptation: at 0.99 smaller steps in each chain
-    # (0.08, 0.20 against 0.37, 0.34 at 0.8 after these 40 warm-up steps) and draws accepted
-    # as asked.
+    # The target acceptance rate reaches the adaptation: at 0.99 the draws are accepted as
+    # asked, more often than at 0.8, with smaller steps. After these 40 warm-up steps one
+    # chain's step size is still noisy, and which target gives the smaller step in *each*
+    # chain follows the floating-point path: a start point 1e-13 away turned 0.8's steps from
+    # (0.28, 0.39) to (0.42, 0.29), and in one suite run to (0.18, 0.15) against 0.99's
+    # (0.09, 0.18). So the steps are compared over both chains (geometric mean; 0.08-0.13 at
+    # 0.99 against 0.17-0.38 at 0.8 over warm-ups of 40, 80 and 150 steps).
     careful = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
                          DRAWS, CHUNK, target_accept=0.99)
-    assert (careful.step_size < both.step_size).all()
     assert careful.acceptance.mean() > 0.95
+    assert careful.acceptance.mean() > both.acceptance.mean()
+    assert np.log(careful.step_size).mean() < np.log(both.step_size).mean()
 
 
 @pytest.mark.slow
