@@ -306,9 +306,9 @@ def _fold_from_samples(p, static, fixed_static, tip_angles, ii, k):
     return fold, trusted
 
 
-def refined_tangency(p, static, sample, jac):
-    r"""The tangency $\theta(1) = 3\pi/2$ with the numerics of `static`, from its fixed-step
-    `sample` and that sample's Jacobian `jac`.
+def tangency_samples(p, static, fixed_static, free, tip_angles):
+    r"""Case II's fixed-step samples at `tip_angles` from the opening, and the tangency
+    $\theta(1) = 3\pi/2$ refined from the last with the numerics of `static`.
 
     The fixed-step Jacobian differs from the adaptive one by the RK4 error, ~1e-6 relative, so
     the chord iteration with it ([`antherjax.solvers.newton.chord_solve`][]) contracts by about
@@ -318,12 +318,18 @@ def refined_tangency(p, static, sample, jac):
     evaluated iterate is taken too (its residual is at hand: no integration), putting the
     root ~ρ closer than the chord's stopping test (|Δu|/(1 − ρ) < tol) vouches for.
 
-    **Returns:** `(u, converged)`.
+    **Returns:** `(ii, ok_ii, u_tan, ok_tan, moved, lam_error)`: the samples, the tangency,
+    how far refining moved it, and from that the samples' λ0⁺ error: λ0⁺'s move plus a share
+    of (m0, F)'s, so that a move that happens to be small in λ0⁺ vouches for nothing.
     """
+    start = jnp.stack([0.0, 0.0, free["opening"]])
+    ii, _, jacs, ok_ii = tangent_scan(tip_angle_fixed, fixed_static, p, tip_angles, start)
     q_tan = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
-    u, _, res, ok = implicit_root(shooting.case_ii_at_tip_angle, static, sample, q_tan,
-                                  jac0=jac)
-    return u - jnp.linalg.solve(jac, res), ok > 0
+    u, _, res, ok = implicit_root(shooting.case_ii_at_tip_angle, static, ii[-1], q_tan,
+                                  jac0=jacs[-1])
+    u_tan = u - jnp.linalg.solve(jacs[-1], res)
+    moved = jnp.abs(u_tan - ii[-1])
+    return ii, ok_ii, u_tan, ok > 0, moved, moved[2] + 1e-2 * jnp.max(moved[:2])
 
 
 def _no_family(free, tip_angles, n_case_i):
@@ -339,6 +345,11 @@ def _no_family(free, tip_angles, n_case_i):
 CASE_I_STEPS = 16
 
 
+def case_i_fixed(formulation, fixed: FixedStep):
+    """The static settings of fixed-step case I samples: `fixed`, at most `CASE_I_STEPS`."""
+    return (formulation, fixed._replace(steps=min(fixed.steps, CASE_I_STEPS)))
+
+
 def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I, *,
                 case_i: bool = True, fixed: FixedStep = FIXED_STEP):
     r"""[`antherjax.analysis.branches.locate`][] from fixed-step samples, checked.
@@ -348,7 +359,7 @@ def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I,
     adaptive integration — 5–10× cheaper. Then, with the numerics of `static`:
 
     - the **tangency** is refined from the last sample by the chord iteration on that
-      sample's fixed-step Jacobian (`refined_tangency`); how far it moves measures the
+      sample's fixed-step Jacobian (`tangency_samples`); how far it moves measures the
       samples' error $e$;
     - the **fold**, if the samples have a maximum, is first located on the fixed-step branch
       (secant on $g = d\lambda_0^+/d\theta(1)$, whose Jacobians the Newton solves give for free)
@@ -376,13 +387,8 @@ def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I,
     tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
 
     def traced():
-        start = jnp.stack([0.0, 0.0, free["opening"]])
-        ii, _, jacs, ok_ii = tangent_scan(tip_angle_fixed, fixed_static, p, tip_angles, start)
-        u_tan, ok_tan = refined_tangency(p, static, ii[-1], jacs[-1])
-        moved = jnp.abs(u_tan - ii[-1])
-        # λ0⁺'s own error, plus a share of (m0, F)'s so that an error that happens to be small in
-        # λ0⁺ at the tangency does not vouch for the samples before it.
-        lam_error = moved[2] + 1e-2 * jnp.max(moved[:2])
+        ii, ok_ii, u_tan, ok_tan, moved, lam_error = tangency_samples(
+            p, static, fixed_static, free, tip_angles)
         k_fold, has_fold = _first_maximum(ii[:, 2])
         # Every difference up to the first fall decides the order that `_first_maximum` read.
         deciding = jnp.arange(n_case_ii - 1) <= k_fold
@@ -394,8 +400,8 @@ def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I,
             lambda: (u_tan, jnp.array(True)))
         ii = ii.at[-1].set(u_tan)
         if case_i:
-            coarse = (static[0], fixed._replace(steps=min(fixed.steps, CASE_I_STEPS)))
-            contacts, i_rows, ok_i = _case_i_samples(p, free, coarse, n_case_i, u_tan,
+            contacts, i_rows, ok_i = _case_i_samples(p, free, case_i_fixed(static[0], fixed),
+                                                     n_case_i, u_tan,
                                                      fn=contact_fixed, solve="newton")
         else:
             contacts, i_rows, ok_i = jnp.ones(n_case_i), jnp.tile(u_tan, (n_case_i, 1)), True
@@ -543,13 +549,9 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
         # margins the decisions below use, else the adaptive samples are taken instead.
         tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI,
                                   n_case_ii)
-        start = jnp.stack([0.0, 0.0, free["opening"]])
-        ii, _, jacs, ok_ii = tangent_scan(tip_angle_fixed, (formulation, fixed), p, tip_angles,
-                                          start)
-        u_tan, ok_tan = refined_tangency(p, static, ii[-1], jacs[-1])
-        moved = jnp.abs(u_tan - ii[-1])
-        trusted = (ok_ii & ok_tan & (moved[2] + 1e-2 * jnp.max(moved[:2]) < NEAR_CHECK)
-                   & jnp.all(jnp.isfinite(u_tan)))
+        ii, ok_ii, u_tan, ok_tan, _, lam_error = tangency_samples(
+            p, static, (formulation, fixed), free, tip_angles)
+        trusted = ok_ii & ok_tan & (lam_error < NEAR_CHECK) & jnp.all(jnp.isfinite(u_tan))
         return jax.lax.cond(trusted, lambda: (tip_angles, ii.at[-1].set(u_tan), jnp.array(True)),
                             adaptive_samples)
 
@@ -575,13 +577,12 @@ def locate_near(p, static, lam_plus, path: str, n_case_ii: int = 8, n_case_i: in
     case = select_case(coarse_branches, lam_plus, path)
 
     def with_case_i(b):
-        # Continue case I in λ0⁺ itself, from the tangency (s_c = 1) to the requested λ0⁺: the
-        # last sample is the coarse answer, the best guess there is. Fixed-step samples, as
-        # `locate_fast` takes them: guesses decide nothing (3-4x cheaper than adaptive ones).
+        # Continue case I in λ0⁺ itself from the tangency (s_c = 1), in fixed steps (guesses,
+        # 3-4x cheaper than adaptive): the last sample is the coarse answer, the best guess.
         lams = jnp.linspace(ii[-1, 2], lam_plus, n_case_i)
         start = jnp.stack([ii[-1, 0], ii[-1, 1], 1.0])
-        case_i_static = (formulation, fixed._replace(steps=min(fixed.steps, CASE_I_STEPS)))
-        us, ok_i = secant_scan(lambda_fixed, case_i_static, p, lams, start, solve="newton")
+        us, ok_i = secant_scan(lambda_fixed, case_i_fixed(formulation, fixed), p, lams, start,
+                               solve="newton")
         i_rows = jnp.stack([us[:, 0], us[:, 1], lams], axis=1)
         return _assemble(free, tip_angles, ii, ok_ii, us[:, 2], i_rows, ok_i, k_fold, fold,
                          has_fold, ok_fold)
