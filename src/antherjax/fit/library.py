@@ -28,6 +28,8 @@ N_LIBRARY = 20
 #: Points of each library wall used for the placement (the screen compares misfits of 10 µm
 #: and more: 41 of the wall's points are plenty).
 SCAN_POINTS = 41
+#: Curves per placement call: a library and the curvature start (one program for all).
+PLACEMENT_BATCH = N_LIBRARY + 1
 
 
 class Library(NamedTuple):
@@ -104,6 +106,19 @@ def lambda_for_curvature(params, kappa):
     return float(params.lambda_minus) + (kappa - float(params.kappa0)) * (1.0 + beta) / phi
 
 
+def placements(data, w, curves, order):
+    """`place_on_curves` of `curves` (k, m, 2), in batches of `PLACEMENT_BATCH` (the last
+    padded with copies of its first curve): one compiled program for every library size and
+    for the curvature start. **Returns:** cost (k,), rotation (k,), translation (k, 2)."""
+    out = []
+    for lo in range(0, len(curves), PLACEMENT_BATCH):
+        batch = curves[lo:lo + PLACEMENT_BATCH]
+        k = len(batch)
+        batch = np.concatenate([batch, np.repeat(batch[:1], PLACEMENT_BATCH - k, 0)])
+        out.append([np.asarray(a)[:k] for a in place_on_curves(data, w, to_device(batch), order)])
+    return [np.concatenate(parts) for parts in zip(*out)]
+
+
 def best_starts(prob: Problem, libs: dict, params, tr, open_spec: WallSpec, *,
                 from_curvature: bool, as_traced: bool = False) -> dict:
     """Per case: the library member the outline fits best after a rigid placement (a
@@ -118,18 +133,18 @@ def best_starts(prob: Problem, libs: dict, params, tr, open_spec: WallSpec, *,
     for case, lib in libs.items():
         if lib is None:
             continue
-        placed = place_on_curves(data, w, to_device(lib.curves[:, sub]), order)
-        cost, rot, t = (np.asarray(a) for a in placed)
+        ps, us, curves = lib.p, lib.u, lib.curves[:, sub]
+        if case == 3 and from_curvature:
+            lam = lambda_for_curvature(params, circle_curvature(prob.data[: prob.n]))
+            if tr is not None:
+                lam = min(lam, float(tr.opening) - 1e-2)
+            p = np.asarray(params.to_vector(max(lam, 0.05)))
+            cx, cy, _, _ = wall_at(p, np.zeros(3), open_spec)
+            ps, us = np.concatenate([ps, p[None]]), np.concatenate([us, np.zeros((1, 3))])
+            curves = np.concatenate([curves, np.stack([np.asarray(cx), np.asarray(cy)],
+                                                      -1)[None, sub]])
+        cost, rot, t = placements(data, w, curves, order)
+        # The first of equal costs: a library member before the curvature start.
         j = int(np.argmin(cost))
-        starts[case] = Start(float(cost[j]), lib.p[j], lib.u[j], float(rot[j]), t[j])
-    if 3 in starts and from_curvature:
-        lam = lambda_for_curvature(params, circle_curvature(prob.data[: prob.n]))
-        if tr is not None:
-            lam = min(lam, float(tr.opening) - 1e-2)
-        p = params.to_vector(max(lam, 0.05))
-        cx, cy, _, _ = wall_at(p, np.zeros(3), open_spec)
-        cost, rot, t = (np.asarray(a)[0] for a in place_on_curves(
-            data, w, np.stack([np.asarray(cx), np.asarray(cy)], -1)[None, sub], order))
-        if float(cost) < starts[3].cost:
-            starts[3] = Start(float(cost), np.asarray(p), np.zeros(3), float(rot), t)
+        starts[case] = Start(float(cost[j]), ps[j], us[j], float(rot[j]), t[j])
     return starts

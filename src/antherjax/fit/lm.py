@@ -21,7 +21,8 @@ import optimistix as optx
 
 from ..cache import program
 from .curve import CaseState
-from .misfit import FAILED_RESIDUAL, MisfitSpec, Problem, ResidualArgs, anchored, jacobian, residual
+from .misfit import (FAILED_RESIDUAL, MisfitSpec, Problem, ResidualArgs, anchored, jacobian,
+                     loss_as_data, residual)
 
 
 class StatisticalLM(optx.LevenbergMarquardt):
@@ -95,7 +96,7 @@ def _lm_core(z0, args, spec, settings):
 
 def run_lm(z0, args: ResidualArgs, spec: MisfitSpec, settings: LMSettings) -> LMRun:
     """Levenberg–Marquardt from z0, then the residual Jacobian at the solution."""
-    z, success, steps = _lm_core(np.asarray(z0, float), args, spec, settings)
+    z, success, steps = _lm_core(np.asarray(z0, float), *loss_as_data(args, spec), settings)
     jac, res = jacobian(z, args, spec)
     return LMRun(z=np.asarray(z), r=np.asarray(res.r), jac=np.asarray(jac), x=np.asarray(res.x),
                  y=np.asarray(res.y), state=CaseState(*(float(v) for v in res.state)),

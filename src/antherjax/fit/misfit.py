@@ -133,6 +133,14 @@ def robust(d, scale, loss: str, xp=jnp):
     return d * g
 
 
+def robust_of_code(d, scale, code):
+    """[`antherjax.fit.misfit.robust`][] with the loss given as data, its index in `LOSSES`
+    (traceable): every loss is evaluated and one kept, so one compiled residual serves them
+    all (a robust fit's convex start and its final loss load one program, not two)."""
+    return jnp.select([code == i for i in range(len(LOSSES))],
+                      [robust(d, scale, loss) for loss in LOSSES])
+
+
 def influence(d, scale, loss: str) -> np.ndarray:
     """ψ(d) = ρ'(d) (host side): what the sandwich covariance and the outlier weights use."""
     d = np.asarray(d, dtype=float)
@@ -174,18 +182,19 @@ def slope(d, scale, loss: str) -> np.ndarray:
 # ----------------------------------------------------------------------------- the residual
 class MisfitSpec(NamedTuple):
     """The static part of a residual: the forced case's wall, the free-parameter map and the
-    loss (one of `LOSSES`)."""
+    loss (one of `LOSSES`, or None where it is data: `ResidualArgs.loss_code`)."""
 
     wall: WallSpec
     free: FreeMap
-    loss: str = "linear"
+    loss: str | None = "linear"
 
 
 class ResidualArgs(NamedTuple):
     """The array part of a residual (a pytree): packed parameters that are not free
     (`p_base`), the Newton anchor (`p_anchor`, `u_anchor`), the data (in units of `L0_um`)
     and the weights, the loss scale (µm; unused by the linear loss). `sens` (∂u/∂p at the
-    anchor) is filled in by [`anchored`][antherjax.fit.misfit.anchored]."""
+    anchor) is filled in by [`anchored`][antherjax.fit.misfit.anchored], `loss_code` by
+    [`loss_as_data`][antherjax.fit.misfit.loss_as_data]."""
 
     p_base: jax.Array
     p_anchor: jax.Array
@@ -195,6 +204,7 @@ class ResidualArgs(NamedTuple):
     L0_um: float
     scale: float = 1.0
     sens: jax.Array | None = None
+    loss_code: jax.Array | None = None
 
     @classmethod
     def of(cls, p_base, p_anchor, u_anchor, prob: Problem, L0_um: float,
@@ -216,6 +226,16 @@ class Residual(NamedTuple):
     L0_um: jax.Array  # the wall length used (fitted when free)
 
 
+def loss_as_data(args: ResidualArgs, spec: MisfitSpec) -> tuple[ResidualArgs, MisfitSpec]:
+    """`(args, spec)` with the loss moved from the static `spec` into `args` (its index in
+    `LOSSES`): the compiled programs are keyed on their static arguments, and the loss is the
+    only part of a robust fit's start (`soft_l1`) and finish (`cauchy`) that differs."""
+    if spec.loss is None:
+        return args, spec
+    return (args._replace(loss_code=np.int64(LOSSES.index(spec.loss))),
+            spec._replace(loss=None))
+
+
 def anchored(args: ResidualArgs, spec: MisfitSpec) -> ResidualArgs:
     """`args` with the anchor's sensitivity ∂u/∂p (traceable; zeros for case III)."""
     sens = sensitivity(args.p_anchor, args.u_anchor, spec.wall)
@@ -231,7 +251,8 @@ def residual_aux(z, args: ResidualArgs, spec: MisfitSpec):
     data = args.data * (args.L0_um / L0) if spec.free.has_length else args.data
     dist, foot = curve_distance(to_model_frame(data, rot, t), cx, cy)
     d = dist * L0
-    r = args.sw * robust(d, args.scale, spec.loss)
+    r = args.sw * (robust(d, args.scale, spec.loss) if spec.loss is not None
+                   else robust_of_code(d, args.scale, args.loss_code))
     ok = ok & jnp.all(jnp.isfinite(r))
     # A failed Newton solve gives a large constant misfit: Levenberg–Marquardt rejects the step.
     r = jnp.where(ok, r, FAILED_RESIDUAL * jnp.maximum(args.sw, 1e-3))
@@ -245,7 +266,11 @@ def residual(z, args: ResidualArgs, spec: MisfitSpec):
 # checks="nan": the only run-time check is diffrax's on the save points, a fixed increasing
 # grid here (antherjax.cache.Program).
 @program("fit-jacobian", static_argnums=(2,), checks="nan")
+def _jacobian(z, args: ResidualArgs, spec: MisfitSpec):
+    return jax.jacfwd(residual_aux, has_aux=True)(z, anchored(args, spec), spec)
+
+
 def jacobian(z, args: ResidualArgs, spec: MisfitSpec):
     """The residual Jacobian at z (forward mode, through the Newton solve) and the
-    `Residual` there."""
-    return jax.jacfwd(residual_aux, has_aux=True)(z, anchored(args, spec), spec)
+    `Residual` there (one compiled program for every loss)."""
+    return _jacobian(z, *loss_as_data(args, spec))
