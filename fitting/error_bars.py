@@ -42,7 +42,7 @@ LABELS = {"point": "observed information, per-point meat (fit_outline)",
 
 
 def one_fit(out, params, weights, L0):
-    setup = make_setup(L0, params, ("lambda_plus",), ("II",), None, DEFAULT)
+    setup = make_setup(L0, params, ("lambda_plus",), ("II",), None)
     prob = prepare(out, L0, False, weights, padded_size(len(out.xy)))
     specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
     lib = build_library(params, setup.tr, None, specs[2].wall)

@@ -105,21 +105,26 @@ def test_two_processes_racing_on_an_empty_cache_both_succeed(tmp_path):
 
 
 def test_the_equilibrium_loaded_in_a_fresh_process_equals_the_traced_one(tmp_path):
+    # And a process that only loads programs never imports diffrax (≈ 0.5 s of a fresh
+    # process): it is imported where an integration is traced.
     code = textwrap.dedent("""
-        import json
+        import json, sys
         import antherjax as aj
         from antherjax.analysis import equilibrium as E
+        imported = "diffrax" in sys.modules
         eq = aj.equilibrium(aj.AntherParams.lily(), 1.6)
         sh = eq.shape(11)
         print(json.dumps([E._solve.loaded, E._solve.built, float(eq.contact_force),
-                          [float(v) for v in sh.x]]))
+                          [float(v) for v in sh.x], imported, "diffrax" in sys.modules]))
     """)
     first = _fields(_run(code, tmp_path))
     second = _fields(_run(code, tmp_path))
     assert first[:2] == (0, 1) and second[:2] == (1, 0)
-    assert first[2] == second[2]  # bit for bit
+    assert first[2][:2] == second[2][:2]  # bit for bit
+    assert first[2][2:] == [False, True] and second[2][2:] == [False, False]
     plain = _fields(_run(code, "off"))
-    assert plain[:2] == (0, 0) and plain[2] == first[2]
+    assert plain[:2] == (0, 0) and plain[2][:2] == first[2][:2]
+    assert plain[2][2:] == [False, True]
 
 
 def _spring(k, x, power):

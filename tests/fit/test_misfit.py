@@ -76,7 +76,7 @@ def test_every_loss_shares_one_compiled_residual_and_keeps_its_own_values(lily,
     xy = np.asarray(out.xy).copy()
     xy[[5, 20]] += 150.0  # two mis-clicks: the losses differ there
     out = aj.Outline(xy)
-    setup = make_setup(L0, lily, ("lambda_plus",), ("II",), None, DEFAULT)
+    setup = make_setup(L0, lily, ("lambda_plus",), ("II",), None)
     prob = prepare(out, L0, False, "uniform", padded_size(len(xy)))
     specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
     lib = build_library(lily, setup.tr, None, specs[2].wall)

@@ -17,7 +17,7 @@ L0 = 2000.0
 def _case_ii_fit(out, params, weights):
     """The forced case II fit of `out` as `fit_outline` runs it (library start, LM), and its
     misfit spec."""
-    setup = make_setup(L0, params, ("lambda_plus",), ("II",), None, DEFAULT)
+    setup = make_setup(L0, params, ("lambda_plus",), ("II",), None)
     prob = prepare(out, L0, False, weights, padded_size(len(out.xy)))
     specs = case_specs(setup, DEFAULT._replace(max_newton=12), 161)
     lib = build_library(params, setup.tr, None, specs[2].wall)

@@ -21,7 +21,6 @@ import dataclasses
 import math
 from typing import Literal
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -504,6 +503,8 @@ def _checked(eq: Equilibrium, reason, path: str, throw: bool) -> Equilibrium:
 # program turns that check into NaN.
 @program("shape", checks="nan")
 def _shape_program(eq: Equilibrium, s) -> Shape:
+    import diffrax  # where traced only (antherjax.solvers.numerics)
+
     formulation = eq.params.formulation
     p = eq.params.to_vector(eq.lambda_plus)
     w = shooting.wall(

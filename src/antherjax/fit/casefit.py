@@ -54,7 +54,7 @@ class Setup(NamedTuple):
     loss: str = "linear"
 
 
-def make_setup(L0_um, params, free, cases, lambda_plus, numerics, loss="linear") -> Setup:
+def make_setup(L0_um, params, free, cases, lambda_plus, loss="linear") -> Setup:
     """Validate the arguments shared by the outlines of a call and locate the transitions."""
     free = FreeMap.of(free, length=True)
     check_loss(loss)
@@ -68,7 +68,11 @@ def make_setup(L0_um, params, free, cases, lambda_plus, numerics, loss="linear")
     if lambda_plus is None and "lambda_plus" not in free.names:
         raise ParameterError("lambda_plus is not free: give its value")
     try:
-        tr = transitions(params, numerics=numerics)
+        # At transitions' own numerics (Dopri8 at 1e-10), not the fit's: the boundaries place
+        # the library and choose the cases of its equilibria, which are then solved at full
+        # accuracy. It is the program `aj.transitions` runs (a session that calls both loads
+        # it once), and it runs faster than one at Dopri5 and 1e-11 (≈ 0.75×, measured).
+        tr = transitions(params)
     except ConvergenceError:
         tr = None  # no closed family at the start parameters: only case III can be started
     return Setup(free, tuple(codes), params, tr, float(L0_um), loss)

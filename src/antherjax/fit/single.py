@@ -87,10 +87,10 @@ def fitted_placement(res: FitResult, prob: Problem, L0_um, mirror) -> list:
     return [rot, float(t[0]), float(t[1])]
 
 
-def check_stable(params, lam, case, state: CaseState, numerics) -> bool:
+def check_stable(params, lam, case, state: CaseState) -> bool:
     """Is the fitted (case, m0, F) the equilibrium reached on a dehydration or rehydration path?"""
     try:
-        tr = transitions(params, numerics=numerics)
+        tr = transitions(params)  # its own numerics: see `casefit.make_setup`
     except ConvergenceError:
         return case == 3
     force = float(state.contact_force)
@@ -106,7 +106,7 @@ def check_stable(params, lam, case, state: CaseState, numerics) -> bool:
 
 
 def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, mirror,
-            ident_tol, check_stability, numerics, hessians, notes=()) -> FitResult:
+            ident_tol, check_stability, hessians, notes=()) -> FitResult:
     run, case, free = best.run, best.case, setup.free
     z, state = run.z, run.state
     ok, why = verdict.ok, verdict.note
@@ -142,7 +142,7 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
         fitted, ok, why = setup.params, False, f"fitted parameters are not physical: {err}"
     stable = None
     if check_stability and ok:
-        stable = check_stable(fitted, lam_fit, case, state, numerics)
+        stable = check_stable(fitted, lam_fit, case, state)
     frame = dict(rot=rot, t=t, centre=prob.centre, L0_um=L0_fit, mirror=mirror)
     cx, cy = run.x, run.y
     ytop = max(float(np.max(cy)), 0.0) * 1.1 + 0.05
@@ -194,7 +194,7 @@ def _finish(outline, prob, best: CaseFit, verdict: Verdict, candidates, setup, m
 
 
 def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, refine, mirror,
-             ident_tol, check_stability, numerics, say) -> FitResult:
+             ident_tol, check_stability, say) -> FitResult:
     """Screen the cases on the shape library, fit the competitive ones, keep the best."""
     starts = best_starts(prob, libs, setup.params, setup.tr, specs[3].wall,
                          from_curvature="lambda_plus" in setup.free.names and lam_given is None)
@@ -258,7 +258,7 @@ def _fit_one(outline, prob, setup, libs, specs, settings, *, lam_given, screen, 
     fit, verdict = best
     hessians = point_hessians(fit.run.z, fit.args, final)
     return _finish(outline, prob, fit, verdict, [entries[c] for c in setup.case_codes], setup,
-                   mirror, ident_tol, check_stability, numerics, hessians,
+                   mirror, ident_tol, check_stability, hessians,
                    notes=(order_note,) if order_note else ())
 
 
@@ -418,7 +418,7 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
             except ParameterError as err:
                 lengths.append(err)
     # The length is checked per outline (`make_length`); 1.0 stands in for it here.
-    setup = make_setup(1.0, params, free, cases, lambda_plus, numerics, loss)
+    setup = make_setup(1.0, params, free, cases, lambda_plus, loss)
     say = progress or (lambda msg: None)
     sizes = []
     for o in outlines:
@@ -448,7 +448,7 @@ def iter_fits(outlines, L0_um=None, params=None, *, errors: str = "raise", free=
                 return _fit_one(outline, prob, setup, libs, specs, settings,
                                 lam_given=lambda_plus, screen=screen, refine=refine, mirror=m,
                                 ident_tol=ident_tol, check_stability=check_stability,
-                                numerics=numerics, say=report)
+                                say=report)
 
             fits = [fit_side(m) for m in ((False, True) if mirror == "auto" else (bool(mirror),))]
             ok = [r for r in fits if r.converged] or fits

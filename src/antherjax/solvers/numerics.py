@@ -11,18 +11,20 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-import diffrax
 import jax
 
 from ..model.rod import vector_field
 
+# diffrax is imported where an integration is traced, not with antherjax: a fresh process
+# whose calls all run exported programs (antherjax.cache) never traces one, and importing
+# diffrax was ≈ 0.5 s of `import antherjax`'s 3 s.
 _SOLVERS = {
-    "tsit5": diffrax.Tsit5,
-    "dopri5": diffrax.Dopri5,
-    "dopri8": diffrax.Dopri8,
-    "heun": diffrax.Heun,
-    "bosh3": diffrax.Bosh3,
-    "kvaerno5": diffrax.Kvaerno5,
+    "tsit5": "Tsit5",
+    "dopri5": "Dopri5",
+    "dopri8": "Dopri8",
+    "heun": "Heun",
+    "bosh3": "Bosh3",
+    "kvaerno5": "Kvaerno5",
 }
 
 
@@ -63,8 +65,10 @@ GUESS_NUMERICS = Numerics(solver="dopri5", rtol=1e-8, atol=1e-8, newton_tol=1e-7
 
 
 def _make_solver(name: str):
+    import diffrax
+
     try:
-        return _SOLVERS[name]()
+        return getattr(diffrax, _SOLVERS[name])()
     except KeyError:
         raise ValueError(f"unknown solver {name!r}; choose from {sorted(_SOLVERS)}") from None
 
@@ -80,7 +84,10 @@ def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=N
     replaces `numerics.rtol` and `numerics.atol` and may be a traced array (one compilation for a
     whole work-precision sweep).
     """
-    adjoint = diffrax.ForwardMode() if adjoint is None else adjoint
+    if adjoint is None:
+        import diffrax
+
+        adjoint = diffrax.ForwardMode()
     # One jitted function with the settings static: tracing a diffrax solve costs ~0.1-0.5 s of
     # Python, and a first equilibrium traces ~18 Newton solves of a handful of distinct
     # integrations. Inside an outer trace, a jit of a module-level function is traced once per
@@ -92,6 +99,8 @@ def integrate(state0, p, nx, ny, scale, *, formulation, numerics: Numerics, ts=N
 
 @functools.partial(jax.jit, static_argnums=(7, 8, 9))
 def _integrate(state0, p, nx, ny, scale, ts, tolerance, formulation, numerics, adjoint):
+    import diffrax
+
     solver = _make_solver(numerics.solver)
     term = diffrax.ODETerm(lambda s, y, a: vector_field(s, y, a, formulation))
     saveat = diffrax.SaveAt(t1=True) if ts is None else diffrax.SaveAt(ts=ts)
