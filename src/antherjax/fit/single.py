@@ -323,9 +323,10 @@ def fit_outline(
       per round and (relative and absolute) tolerance; `refine`: extra rounds for the
       competitive candidates (see [`antherjax.fit_outlines`][]); `ident_tol`: relative singular value below which
       a direction counts as not identifiable.
-    - `numerics`: solver settings; inside the fit, Newton is capped at `max_newton` steps
-      (it starts from a first-order prediction, so a solve that needs more is a step that
-      Levenberg–Marquardt should reject anyway).
+    - `numerics`: solver settings of the fitted walls; inside the fit, Newton is capped at
+      `max_newton` steps (it starts from a first-order prediction, so a solve that needs more
+      is a step that Levenberg–Marquardt should reject anyway). The transitions that place
+      the shape library and check stability keep [`antherjax.transitions`][]' own.
     - `progress`: optional callable receiving progress messages.
 
     **Returns:** a [`antherjax.FitResult`][].
