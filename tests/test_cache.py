@@ -272,3 +272,28 @@ def test_the_newest_versions_of_a_program_are_kept_side_by_side(tmp_path):
     prune_versions(str(tmp_path), "equilibrium-abc")
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == sorted(stems[-KEEP_VERSIONS:] + ["equilibrium-abd-v0.jaxexp"])
+
+
+def test_an_eager_gradient_takes_the_programs_adjoint_and_falls_back_when_it_fails(
+        tmp_path, monkeypatch):
+    monkeypatch.setenv("ANTHERJAX_CACHE", str(tmp_path))
+    calls = []
+
+    def adjoint(statics, leaves, outputs, cotangents):
+        calls.append(statics)
+        if outputs["fail"]:
+            raise ValueError("not this one")
+        k, x = (np.asarray(leaf) for leaf in leaves)
+        bar = np.asarray(cotangents["energy"])
+        return np.sum(bar * 0.5 * x**2), bar * k * x  # d(½ k x²)
+
+    def spring(k, x, fail):
+        return {"energy": 0.5 * k * x**2, "fail": jnp.asarray(fail)}
+
+    prog = cache.Program("test-adjoint", spring, static_argnums=(2,), reverse=True,
+                         adjoint=adjoint)
+    x = jnp.array([1.0, 2.0, 4.0])
+    for fail in (False, True):
+        g_k, g_x = jax.grad(lambda k, x: prog(k, x, fail)["energy"].sum(), argnums=(0, 1))(3.0, x)
+        assert float(g_k) == pytest.approx(10.5) and np.allclose(g_x, [3.0, 6.0, 12.0])
+    assert calls == [(False,), (True,)]  # the second raised: the VJP served it

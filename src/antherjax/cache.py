@@ -165,18 +165,27 @@ class Program:
       call. Every other transformation (`jit`, `jvp`, `vmap`, `jit(grad)`, higher orders)
       runs the jit as before, and a pullback that is itself transformed (`jax.jacrev`, which
       vmaps it) takes the jit's VJP, since JAX has no batching rule for an exported call.
+    - `adjoint`: optionally, for `reverse`, the eager pullback written by hand:
+      `adjoint(statics, leaves, outputs, cotangents)` → the cotangents of the dynamic leaves,
+      given the static arguments, the concrete input leaves, the forward's outputs and their
+      cotangents (both as the output tree). JAX's exported VJP recomputes the whole forward
+      inside it; an adjoint can start from what the forward found (an equilibrium's
+      converged unknowns) and be a far smaller program to load. Where it raises, the
+      exported VJP runs instead.
     """
 
     def __init__(self, name: str, fn, static_argnums=(), checks: str = "raise",
-                 reverse: bool = False):
+                 reverse: bool = False, adjoint=None):
         self.name = name
         self.checks = checks
         self.reverse = reverse
+        self.adjoint = adjoint
         self.fn = fn
         self.static_argnums = tuple(sorted(static_argnums))
         self.jitted = jax.jit(fn, static_argnums=self.static_argnums)
         self.failures: dict = {}
         self._calls: dict = {}
+        self._prepared: dict = {}  # entry path -> (Exported, output tree, its jit)
         self._lock = threading.Lock()
         self.loaded = 0  # entries read from disk (for tests and benchmarks)
         self.built = 0  # entries exported in this process
@@ -238,25 +247,32 @@ class Program:
     def _prepare(self, folder, statics, treedef, avals, n, vjp=False):
         static_text = repr(statics)
         avals = tuple((shape, str(dtype)) for shape, dtype in avals)
-        what = json.dumps([self.name, static_text, str(treedef), avals] + (["vjp"] if vjp else []))
+        # With a hand-written adjoint an eager gradient needs only the forward: it shares the
+        # plain call's entry and its compiled program (the exported VJP is then a fallback).
+        with_vjp = vjp and self.adjoint is None
+        what = json.dumps([self.name, static_text, str(treedef), avals]
+                          + (["vjp"] if with_vjp else []))
         if re.search(r" at 0x[0-9a-fA-F]+", what):
             self.failures[static_text] = "static arguments have no deterministic repr"
             return False
         environment = _environment()
-        stem = f"{self.name}{'-vjp' if vjp else ''}-{_digest(what)}"
+        stem = f"{self.name}{'-vjp' if with_vjp else ''}-{_digest(what)}"
         path = os.path.join(folder, f"{stem}-{_digest(environment)}.jaxexp")
-        header = _MAGIC + json.dumps([what, environment]).encode() + b"\n"
-        entry = self._read(path, header)
-        if entry is None:
-            entry = self._export(statics, treedef, avals, static_text, n)
+        prepared = self._prepared.get(path)
+        if prepared is None:
+            header = _MAGIC + json.dumps([what, environment]).encode() + b"\n"
+            entry = self._read(path, header)
             if entry is None:
-                return False
-            self._write(folder, stem, path, header, *entry, vjp_order=int(vjp))
-        exp, skeleton = entry
-        out_tree = jax.tree_util.tree_structure(skeleton, is_leaf=_is_hole)
-        run = jax.jit(exp.call)
+                entry = self._export(statics, treedef, avals, static_text, n)
+                if entry is None:
+                    return False
+                self._write(folder, stem, path, header, *entry, vjp_order=int(with_vjp))
+            exp, skeleton = entry
+            out_tree = jax.tree_util.tree_structure(skeleton, is_leaf=_is_hole)
+            prepared = self._prepared[path] = (exp, out_tree, jax.jit(exp.call))
+        exp, out_tree, run = prepared
         if vjp:
-            run = self._differentiable(run, exp, statics, treedef, n)
+            run = self._differentiable(run, exp, statics, treedef, n, out_tree)
         return lambda *leaves: jax.tree_util.tree_unflatten(out_tree, run(*leaves))
 
     def _arguments(self, statics, treedef, n, leaves):
@@ -273,7 +289,7 @@ class Program:
         """The function of the flat dynamic leaves, returning its output leaves."""
         return lambda *leaves: jax.tree_util.tree_leaves(self._apply(statics, treedef, n, leaves))
 
-    def _differentiable(self, run, exp, statics, treedef, n):
+    def _differentiable(self, run, exp, statics, treedef, n, out_tree):
         """`run` with the exported VJP as its reverse-mode derivative.
 
         JAX's own `Exported.call` does the same, but its backward pass fails when the pullback
@@ -286,9 +302,19 @@ class Program:
             return run(*leaves)
 
         def forward(*leaves):
-            return run(*leaves), leaves
+            out = run(*leaves)
+            return out, (leaves, out)
 
-        def backward(leaves, cotangents):
+        def backward(saved, cotangents):
+            leaves, out = saved
+            if self.adjoint is not None:
+                try:
+                    unflat = functools.partial(jax.tree_util.tree_unflatten, out_tree)
+                    return tuple(self.adjoint(statics, leaves, unflat(list(out)),
+                                              unflat(list(cotangents))))
+                except Exception:
+                    if os.environ.get("ANTHERJAX_DEBUG"):
+                        raise
             try:
                 vjp = exported_vjp()
                 expected = vjp.in_avals[len(leaves):]

@@ -1,11 +1,13 @@
 import math
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import antherjax as aj
 from helpers import reintegrate_bc
+from antherjax import cache
 from antherjax.model import rod
 from antherjax.solvers.numerics import Numerics
 
@@ -239,3 +241,30 @@ def test_the_warm_path_takes_parameters_held_as_jax_arrays(lily):
     for _ in range(3):  # the first locates a little, the second the family, the third is warm
         assert float(aj.equilibrium(held, 1.6).contact_force) == pytest.approx(reference,
                                                                               rel=1e-9)
+
+
+@pytest.mark.parametrize("lam, field", [(1.6, "contact_force"), (1.9, "moment_base"),
+                                        (1.2, "tip")])
+def test_an_eager_gradient_takes_the_cases_pullback_and_equals_the_traced_one(lam, field,
+                                                                              monkeypatch):
+    # The public call's eager `jax.grad` runs the case's own pullback from the converged
+    # unknowns (a small program), not JAX's VJP of the whole call; the same derivative as
+    # the traced gradient and central differences.
+    from antherjax.analysis import equilibrium as E
+
+    used = []
+    pullback = E._case_pullback
+    monkeypatch.setattr(E, "_case_pullback", lambda *a: used.append(a[-1]) or pullback(*a))
+
+    def f(phi):
+        return jnp.sum(jnp.asarray(getattr(aj.equilibrium(aj.AntherParams.lily(phi=phi), lam),
+                                           field)))
+
+    eager = float(jax.grad(f)(5.0))
+    traced = float(jax.jit(jax.grad(f))(5.0))
+    h = 1e-5
+    fd = float(f(5.0 + h) - f(5.0 - h)) / (2 * h)
+    if cache.export_dir() is not None:
+        assert used == [{1.6: 2, 1.9: 1, 1.2: 3}[lam]]
+    assert eager == pytest.approx(traced, rel=1e-9, abs=1e-12)
+    assert eager == pytest.approx(fd, rel=1e-6, abs=1e-9)

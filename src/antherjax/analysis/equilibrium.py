@@ -291,11 +291,60 @@ def case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
     return _fields(p, jnp.asarray(case), m0, force, sc, tip), conv
 
 
+#: The fields an equilibrium's derivative flows through (the others are codes and flags).
+FLOAT_FIELDS = ("lambda_plus", "moment_base", "contact_force", "contact_s", "y_symmetry", "tip")
+
+
+def case_pullback(p, u, cotangent, formulation: str, numerics: Numerics, case: int):
+    r"""The cotangent of `p` for `cotangent` on the `FLOAT_FIELDS` of the equilibrium of
+    `case` whose converged unknowns are `u` = (m0, F, s_c): Newton restarted at `u` (it
+    converges at once), then the implicit function theorem's pullback,
+    $\bar p = \partial_p g^\top \bar g - J_p^\top J_u^{-\top} \partial_u g^\top \bar g$
+    for fields $g(p, u(p))$ and shooting residual Jacobians $J_u, J_p$. The case is fixed:
+    a derivative does not see the case boundaries move."""
+    static = (formulation, numerics)
+
+    def fields(p):
+        if case == 1:
+            m0, force, sc, tip, _ = _case_i(p, None, static, guess=u)
+        elif case == 2:
+            m0, force, sc, tip, _ = _case_ii(p, None, static, guess=u[:2])
+        else:
+            m0, force, sc, tip, _ = _case_iii(p, static)
+        out = _fields(p, jnp.asarray(case), m0, force, sc, tip)
+        return {k: out[k] for k in FLOAT_FIELDS}
+
+    return jax.vjp(fields, p)[1](cotangent)[0]
+
+
+_case_pullback = Program("equilibrium-pullback", case_pullback, static_argnums=(3, 4, 5))
+
+
+def _zero_cotangent(leaf):
+    leaf = np.asarray(leaf)
+    float0 = leaf.dtype.kind not in "fc"
+    return np.zeros(leaf.shape, jax.dtypes.float0 if float0 else leaf.dtype)
+
+
+def _solve_adjoint(statics, leaves, outputs, cotangents):
+    """The eager pullback of `_solve` (`cache.Program`'s `adjoint`): the case's own
+    pullback from the converged unknowns, instead of JAX's exported VJP, which locates the
+    family again and differentiates all three cases under the `lax.switch` (a program ~10×
+    the size, ≈ 2 s to load in a fresh process)."""
+    formulation, _, numerics, _ = statics
+    fields, cot = outputs[0], cotangents[0]
+    u = np.array([float(fields[k]) for k in ("moment_base", "contact_force", "contact_s")])
+    cot = {k: np.asarray(cot[k], dtype=float) for k in FLOAT_FIELDS}
+    p_bar = _case_pullback(np.asarray(leaves[0]), u, cot, formulation, numerics,
+                           int(fields["case_code"]))
+    return (p_bar, *(_zero_cotangent(leaf) for leaf in leaves[1:]))
+
+
 #: The compiled equilibrium: concrete calls run its serialised export (no tracing in a fresh
 #: process once the machine has exported it; [`antherjax.cache.Program`][]), an eager
-#: `jax.grad` its exported VJP, other traced calls its jit.
+#: `jax.grad` the case's pullback (`case_pullback`), other traced calls its jit.
 _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 5),
-                 reverse=True)
+                 reverse=True, adjoint=_solve_adjoint)
 
 
 def checked_case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
