@@ -252,15 +252,19 @@ def test_an_eager_gradient_takes_the_cases_pullback_and_equals_the_traced_one(la
     # the traced gradient and central differences.
     from antherjax.analysis import equilibrium as E
 
-    used = []
-    pullback = E._case_pullback
+    used, fallbacks = [], []
+    pullback, solve = E._case_pullback, E._solve
     monkeypatch.setattr(E, "_case_pullback", lambda *a: used.append(a[-1]) or pullback(*a))
+    monkeypatch.setattr(E, "_solve", lambda *a: fallbacks.append(a[-1]) or solve(*a))
 
     def f(phi):
         return jnp.sum(jnp.asarray(getattr(aj.equilibrium(aj.AntherParams.lily(phi=phi), lam),
                                            field)))
 
     eager = float(jax.grad(f)(5.0))
+    # Its forward is the plain call's program (the fallback decided on the host), not the
+    # traced program that carries the fallback.
+    assert fallbacks == [False]
     traced = float(jax.jit(jax.grad(f))(5.0))
     h = 1e-5
     fd = float(f(5.0 + h) - f(5.0 - h)) / (2 * h)

@@ -82,6 +82,39 @@ def test_transition_gradients_match_finite_differences():
     assert np.all(np.abs(jac[:, 2]) > 1e-3)
 
 
+@pytest.mark.parametrize("x0", [1 / 3, 0.6])
+def test_an_eager_gradient_takes_each_boundarys_pullback(x0, monkeypatch):
+    # An eager `jax.grad` of one boundary runs that boundary's own pullback (a small program
+    # per defining system), not JAX's VJP of the whole location; the same derivative as the
+    # forward-mode Jacobian. At x0 = 0.6 the closed family ends at the release: no
+    # snap-through or fold (NaN), so they carry no derivative, and none is run for them.
+    from antherjax import cache
+    from antherjax.analysis import transitions as T
+
+    used, fallbacks = [], []
+    pullback, forward = T._boundary_pullback, T._transitions
+    monkeypatch.setattr(T, "_boundary_pullback", lambda *a: used.append(a[-1]) or pullback(*a))
+    monkeypatch.setattr(T, "_transitions", lambda *a: fallbacks.append(a[-1]) or forward(*a))
+    nominal = jnp.array([1000.0, 0.2, 5.0, 0.0, 1.0, x0, 2 * np.pi / 3])
+
+    def f(v):
+        tr = aj.transitions(aj.AntherParams(*[v[i] for i in range(7)]))
+        return jnp.stack([tr.opening, tr.snap_through, tr.fold, tr.release])
+
+    jac = np.asarray(jax.jacfwd(f)(nominal))
+    systems = {1 / 3: ["opening", "tangency", "fold", "release"],
+               0.6: ["opening", None, None, "release"]}[x0]
+    for row, system in enumerate(systems):
+        used.clear(), fallbacks.clear()
+        g = np.asarray(jax.grad(lambda v: f(v)[row])(nominal))
+        assert fallbacks == [False]  # the plain call's program (the fallback on the host)
+        np.testing.assert_allclose(g, jac[row], rtol=1e-9, atol=1e-12)
+        if cache.export_dir() is not None:
+            assert used == ([] if system is None else [system])
+    masked = np.isnan(np.asarray(f(nominal))[1:3])
+    assert np.all(masked) == (x0 == 0.6) and np.any(masked) == (x0 == 0.6)
+
+
 def test_plot_marks_every_transition(lily_transitions):
     import matplotlib
 

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
-from ..cache import Program, export_dir, program
+from ..cache import Program, eager_reverse, export_dir, program
 from ..model import rod
 
 from ..solvers import shooting
@@ -515,18 +515,25 @@ def equilibrium(
         # solve); one met once before is located now, whole, and cached.
         branches = closed_family(params, numerics)
     # Concrete calls retry a failed coarse scan on the host with the whole family (compiled
-    # only if ever needed); traced calls carry that fallback inside the program.
+    # only if ever needed); traced calls carry that fallback inside the program. An eager
+    # `jax.grad` (concrete primal values) decides on the host too: its forward is then the
+    # plain call's program, and only a failed scan runs the program with the fallback.
     concrete = is_concrete(p)
+    eager = not concrete and eager_reverse([p])
     if concrete and branches is not None and is_concrete(branches.opening):
         fields, reason = warm_path(params, numerics, branches, key).fields(
             float(p[rod.LAMBDA_PLUS]), path)
     else:
-        fields, reason = _solve(p, branches, params.formulation, path, numerics, not concrete)
-    if (branches is None and concrete and int(fields["result"]) == 2
+        fields, reason = _solve(p, branches, params.formulation, path, numerics,
+                                not (concrete or eager))
+    if (branches is None and (concrete or eager) and int(fields["result"]) == 2
             and int(reason) in _SCAN_FAILURES):
-        branches = closed_family(params, numerics, force=True)
-        fields, reason = warm_path(params, numerics, branches, key).fields(
-            float(p[rod.LAMBDA_PLUS]), path)
+        if eager:
+            fields, reason = _solve(p, None, params.formulation, path, numerics, True)
+        else:
+            branches = closed_family(params, numerics, force=True)
+            fields, reason = warm_path(params, numerics, branches, key).fields(
+                float(p[rod.LAMBDA_PLUS]), path)
     return _checked(assemble(params, numerics, fields), reason, path, throw)
 
 

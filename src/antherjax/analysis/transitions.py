@@ -19,9 +19,10 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from ..cache import program
+from ..cache import Program, eager_reverse
 from ..solvers import shooting
 from .branches import (
     REASONS, UNTRUSTED, ClosedBranches, locate, locate_fast, release_kind, release_residual,
@@ -169,11 +170,77 @@ def transitions_of_vector(p, static, *, case_i: bool = True, fast: bool = True,
     )
 
 
+def boundary_pullback(p, root, tip, cotangent, static, system: str):
+    r"""The cotangent of `p` for `cotangent` on one located boundary, whose defining system's
+    root is `root`: the implicit function theorem's pullback
+    $\bar p = -J_p^\top J_u^{-\top} e_\lambda\,\bar\lambda$ of `system`, one of
+    `"opening"` (the free arc's tip at x = 0; `root` its λ0⁺), `"tangency"` (case II with
+    θ(1) = 3π/2; `root` (m0, F, λ0⁺)), `"fold"` (the augmented fold system; `root` (m0, F,
+    λ0⁺)) or `"release"` (`root` its λ0⁺; `tip`: whether the release is at the tip,
+    s_c = 1). The opening and the release restart Newton at their root (it converges at once);
+    the tangency and the fold take the root's tangent alone
+    ([`antherjax.solvers.scan.root_tangent`][]), as `transitions_of_vector` does."""
+
+    def boundary(p):
+        if system == "opening":
+            return implicit_root(shooting.opening, static, root[:1], p)[0][0]
+        if system == "tangency":
+            q = jnp.concatenate([p, jnp.array([shooting.THREE_HALVES_PI])])
+            return root_tangent(shooting.case_ii_at_tip_angle, static, root, q)[2]
+        if system == "fold":
+            return root_tangent(shooting.case_ii_fold, static, root, p)[2]
+        q = release_kind(p, tip)
+        return implicit_root(release_residual, static, root[:1], q)[0][0]
+
+    return jax.vjp(boundary, p)[1](cotangent)[0]
+
+
+_boundary_pullback = Program("transitions-pullback", boundary_pullback, static_argnums=(4, 5))
+
+
+def _systems(tr: Transitions) -> dict:
+    """Which defining system, at which root, each boundary of the concrete `tr` moves with
+    (None: it does not occur, so it carries no derivative): as `transitions_of_vector`
+    masks them, a snap-through or fold past the release is NaN, and without a fold the fold
+    is the tangency."""
+    b = tr.branches
+    tangency = ("tangency", np.asarray(b.case_ii[-1]))
+    return {
+        "opening": ("opening", np.asarray(tr.opening)[None]),
+        "snap_through": tangency if math.isfinite(float(tr.snap_through)) else None,
+        "fold": (None if not math.isfinite(float(tr.fold)) else
+                 ("fold", np.asarray(b.fold)) if bool(b.has_fold) else tangency),
+        "release": (("release", np.asarray(tr.release)[None])
+                    if math.isfinite(float(tr.release)) else None),
+    }
+
+
+def _transitions_adjoint(statics, leaves, outputs, cotangents):
+    """The eager pullback of `_transitions` (`cache.Program`'s `adjoint`): one small program
+    per boundary whose cotangent is not zero (`boundary_pullback`), instead of JAX's exported
+    VJP, which locates the whole family again (the branches carry no derivative: they are
+    located at `stop_gradient(p)`)."""
+    static = statics[0]
+    p = np.asarray(leaves[0])
+    tip = bool(np.asarray(outputs.branches.release_contact) >= 1.0)
+    p_bar = np.zeros_like(p)
+    for name, system in _systems(outputs).items():
+        ct = float(np.asarray(getattr(cotangents, name)))
+        if ct == 0.0 or system is None:
+            continue
+        p_bar = p_bar + np.asarray(_boundary_pullback(p, system[1], tip, ct, static,
+                                                      system[0]))
+    return (p_bar,)
+
+
 # Concrete calls run the serialised export (no tracing in a later process; `cache.Program`),
-# an eager `jax.grad` its exported VJP.
-@program("transitions", static_argnums=(1, 2, 3), reverse=True)
-def _transitions(p, static, fast=True, fallback=True) -> Transitions:
+# an eager `jax.grad` the pullbacks of the boundaries it asks for (`_transitions_adjoint`).
+def _transitions_of(p, static, fast=True, fallback=True) -> Transitions:
     return transitions_of_vector(p, static, fast=fast, fallback=fallback)
+
+
+_transitions = Program("transitions", _transitions_of, static_argnums=(1, 2, 3), reverse=True,
+                       adjoint=_transitions_adjoint)
 
 
 def transitions(
@@ -193,7 +260,9 @@ def transitions(
     p, static = params.to_vector(0.0), (params.formulation, numerics)
     # A concrete call redoes an untrusted fixed-step location with the adaptive path on the
     # host (compiled only if ever needed); a traced one carries that fallback in its program.
-    concrete = is_concrete(p)
+    # An eager `jax.grad` counts as concrete (its primal values are): it then shares the
+    # plain call's program, and its pullback is `_transitions_adjoint`'s.
+    concrete = eager_reverse([p])
     tr = _transitions(p, static, True, not concrete)
     if concrete and int(tr.reason) == UNTRUSTED:
         tr = _transitions(p, static, False, False)
