@@ -457,6 +457,13 @@ def eager_reverse(leaves) -> bool:
                for leaf in leaves)
 
 
+def primal_value(x):
+    """`x`, or the concrete primal of an eager `jax.grad`'s tracer `x` (where `eager_reverse`
+    holds), for a host-side message: `float` of such a tracer of a differentiated output
+    raises."""
+    return getattr(x, "primal", x) if isinstance(x, jax.core.Tracer) else x
+
+
 def program(name: str, static_argnums=(), checks: str = "raise", reverse: bool = False):
     """Decorator form of [`antherjax.cache.Program`][]: `@program("family", static_argnums=(1,))`
     where one would write `@functools.partial(jax.jit, static_argnums=(1,))`."""

@@ -115,6 +115,11 @@ def test_non_convergence_is_reported_never_returned(lily, lily_transitions):
     assert "did not converge" in str(info.value) and "\n" not in str(info.value)
     eq = aj.equilibrium(lily, 1.6, transitions=lily_transitions, numerics=starved, throw=False)
     assert not eq.converged and int(eq.result) == 1
+    # An eager gradient says the same in one line (its primal values are concrete).
+    with pytest.raises(aj.ConvergenceError) as info:
+        jax.grad(lambda phi: aj.equilibrium(lily.replace(phi=phi), 1.6, numerics=starved,
+                                            transitions=lily_transitions).contact_force)(5.0)
+    assert "did not converge" in str(info.value) and "\n" not in str(info.value)
 
 
 @pytest.mark.parametrize(

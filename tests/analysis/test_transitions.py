@@ -115,6 +115,15 @@ def test_an_eager_gradient_takes_each_boundarys_pullback(x0, monkeypatch):
     assert np.all(masked) == (x0 == 0.6) and np.any(masked) == (x0 == 0.6)
 
 
+@pytest.mark.parametrize("overrides", [{"theta0": 0.3}, {"x0": 0.95}])
+def test_a_failed_location_is_one_line_under_an_eager_gradient_too(overrides):
+    with pytest.raises(aj.ConvergenceError) as plain:
+        aj.transitions(aj.AntherParams.lily(**overrides))
+    with pytest.raises(aj.ConvergenceError) as eager:
+        jax.grad(lambda b: aj.transitions(aj.AntherParams.lily(beta=b, **overrides)).opening)(0.2)
+    assert str(eager.value) == str(plain.value) and "\n" not in str(eager.value)
+
+
 def test_plot_marks_every_transition(lily_transitions):
     import matplotlib
 

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
-from ..cache import Program, eager_reverse, export_dir, program
+from ..cache import Program, eager_reverse, export_dir, primal_value, program
 from ..model import rod
 
 from ..solvers import shooting
@@ -539,15 +539,15 @@ def equilibrium(
 
 def _checked(eq: Equilibrium, reason, path: str, throw: bool) -> Equilibrium:
     if throw:
-        if is_concrete(eq.result):
+        # An eager gradient's result is concrete too: the same one-line error as a plain call.
+        if eager_reverse([eq.result]):
             code = int(eq.result)
             if code != 0:
                 detail = RESULTS[code]
                 if code == 2:
                     detail += ": " + REASONS[int(reason)]
-                raise ConvergenceError(
-                    f"no equilibrium at lambda_plus={float(eq.lambda_plus):g} ({path}): {detail}"
-                )
+                lam = float(primal_value(eq.lambda_plus))
+                raise ConvergenceError(f"no equilibrium at lambda_plus={lam:g} ({path}): {detail}")
         else:
             eq = eqx.error_if(eq, eq.result != 0, "antherjax.equilibrium did not converge")
     return eq

@@ -31,7 +31,7 @@ from ..errors import ConvergenceError
 from ..solvers.implicit import implicit_root
 from ..solvers.scan import FIXED_STEP, FixedStep, root_tangent
 from ..solvers.numerics import GUESS_NUMERICS, TRANSITIONS_DEFAULT, Numerics
-from ..model.params import AntherParams, is_concrete
+from ..model.params import AntherParams
 
 
 class Transitions(eqx.Module):
@@ -267,7 +267,7 @@ def transitions(
     if concrete and int(tr.reason) == UNTRUSTED:
         tr = _transitions(p, static, False, False)
     if throw:
-        if is_concrete(tr.converged):
+        if concrete:  # an eager gradient too: the same one-line error as a plain call
             if not bool(tr.converged):
                 why = REASONS[int(tr.reason)] or "a refinement Newton solve did not converge"
                 raise ConvergenceError(f"could not locate the transitions: {why}")
