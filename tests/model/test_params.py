@@ -50,6 +50,18 @@ def test_bad_parameters_raise_one_line(field, value, words):
     assert words in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.parametrize("field, value, words", [("beta", -1.0, "beta must be > 0, got -1"),
+                                                 ("phi", float("nan"), "phi must be finite")])
+def test_an_eager_gradient_at_a_bad_value_is_the_same_one_line_error(field, value, words):
+    # An eager `jax.grad`'s primal value is concrete: it is checked as a plain value is
+    # (inside `jit` or `vmap` nothing is: the constructor stays transparent, below).
+    with pytest.raises(aj.ParameterError) as info:
+        jax.grad(lambda v: aj.AntherParams.lily(**{field: v}).alpha * v)(value)
+    assert words in str(info.value) and "\n" not in str(info.value)
+    traced = jax.jit(jax.grad(lambda v: aj.AntherParams.lily(**{field: v}).alpha * v))
+    assert float(traced(value)) == 1000.0
+
+
 def test_bad_formulation_and_physical_values():
     with pytest.raises(aj.ParameterError, match="formulation"):
         aj.AntherParams(formulation="thick")
@@ -94,5 +106,8 @@ def test_check_scalar_is_the_one_validator():
     with pytest.raises(aj.ParameterError, match="a must be finite and > 0, got inf"):
         check_scalar("a", float("inf"), lambda v: math.isfinite(v) and v > 0,
                      "must be finite and > 0", finite=False)
-    # Traced values pass unchecked.
-    assert float(jax.grad(lambda x: check_scalar("a", x, *positive) * 3.0)(-1.0)) == 3.0
+    # Traced values pass unchecked; an eager gradient's is checked by its concrete primal.
+    assert float(jax.jit(jax.grad(lambda x: check_scalar("a", x, *positive) * 3.0))(-1.0)) == 3.0
+    assert float(jax.grad(lambda x: check_scalar("a", x, *positive) * 3.0)(1.0)) == 3.0
+    with pytest.raises(aj.ParameterError, match="a must be > 0, got -1"):
+        jax.grad(lambda x: check_scalar("a", x, *positive) * 3.0)(-1.0)

@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ..cache import eager_reverse, primal_value
 from ..errors import ParameterError
 
 Formulation = Literal["thin", "offset"]
@@ -44,8 +45,9 @@ def check_scalar(name: str, value, ok=None, message: str = "", *, finite: bool =
                  batched: bool = False):
     """Validate a concrete number; the one validator of the package's scalar inputs.
 
-    Traced values (inside a JAX transformation) are returned unchecked, so no constructor or
-    function ever breaks a transformation. A concrete value is converted to a float64 NumPy
+    Traced values (inside `jit`, `vmap`, a traced gradient) are returned unchecked, so no
+    constructor or function ever breaks a transformation (an eager `jax.grad`, below, is
+    checked). A concrete value is converted to a float64 NumPy
     array and checked, raising [`antherjax.ParameterError`][] with a one-line message that
     names the value:
 
@@ -57,9 +59,15 @@ def check_scalar(name: str, value, ok=None, message: str = "", *, finite: bool =
 
     With `batched=True` arrays are checked elementwise (the first offending entry is named).
 
+    An eager `jax.grad`'s tracer (`antherjax.cache.eager_reverse`: its primal value is
+    concrete) is checked by that value and returned as it is, so a gradient at a non-physical
+    point gets the same one-line error as a plain call.
+
     **Returns:** the value as a float64 NumPy array (0-d for a number), or the traced value.
     """
     if not is_concrete(value):
+        if eager_reverse([value]):
+            check_scalar(name, primal_value(value), ok, message, finite=finite, batched=batched)
         return value
     try:
         if value is None:
