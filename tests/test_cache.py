@@ -297,3 +297,17 @@ def test_an_eager_gradient_takes_the_programs_adjoint_and_falls_back_when_it_fai
         g_k, g_x = jax.grad(lambda k, x: prog(k, x, fail)["energy"].sum(), argnums=(0, 1))(3.0, x)
         assert float(g_k) == pytest.approx(10.5) and np.allclose(g_x, [3.0, 6.0, 12.0])
     assert calls == [(False,), (True,)]  # the second raised: the VJP served it
+
+
+def test_concrete_leaves_count_as_eager_even_where_jax_moves_its_linearize_tracer(monkeypatch):
+    # `aj.transitions` and the equilibrium's error check ask `eager_reverse` whether they may
+    # decide on the host: concrete values always may, whether or not this JAX's internal
+    # tracer class can be found.
+    seen = []
+    jax.grad(lambda x: seen.append(cache.eager_reverse([x])) or x * 2.0)(1.0)
+    assert seen == [True] and cache.eager_reverse([np.ones(2), 3.0])
+    monkeypatch.setattr(cache, "linearize_tracer", lambda: ())
+    seen.clear()
+    jax.grad(lambda x: seen.append(cache.eager_reverse([x])) or x * 2.0)(1.0)
+    assert seen == [False] and cache.eager_reverse([np.ones(2), 3.0])
+    assert not jax.jit(lambda x: jnp.asarray(cache.eager_reverse([x])))(1.0)

@@ -447,14 +447,22 @@ def to_device(x):
 def eager_reverse(leaves) -> bool:
     """Whether every traced leaf is being linearised by an eager `jax.grad`/`jax.vjp`, its
     primal a concrete array (so the exported VJP can serve it; see `Program`)."""
-    try:  # the linearize tracer has no public name; another JAX may move it: use the jit
+    linearize = linearize_tracer()
+    return all(not isinstance(leaf, jax.core.Tracer)
+               or (isinstance(leaf, linearize)
+                   and not isinstance(primal_value(leaf), jax.core.Tracer))
+               for leaf in leaves)
+
+
+def linearize_tracer():
+    """JAX's linearize tracer class, or `()` (no tracer is an instance) where this JAX has
+    moved it: the class has no public name. Without it an eager gradient runs the jit, and
+    concrete leaves still count as concrete."""
+    try:
         from jax._src.interpreters.ad import LinearizeTracer
     except ImportError:
-        return False
-    return all(not isinstance(leaf, jax.core.Tracer)
-               or (isinstance(leaf, LinearizeTracer)
-                   and not isinstance(getattr(leaf, "primal", leaf), jax.core.Tracer))
-               for leaf in leaves)
+        return ()
+    return LinearizeTracer
 
 
 def primal_value(x):

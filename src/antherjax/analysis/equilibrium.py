@@ -519,16 +519,15 @@ def equilibrium(
     # `jax.grad` (concrete primal values) decides on the host too: its forward is then the
     # plain call's program, and only a failed scan runs the program with the fallback.
     concrete = is_concrete(p)
-    eager = not concrete and eager_reverse([p])
+    on_host = eager_reverse([p])  # concrete, or an eager gradient's
     if concrete and branches is not None and is_concrete(branches.opening):
         fields, reason = warm_path(params, numerics, branches, key).fields(
             float(p[rod.LAMBDA_PLUS]), path)
     else:
-        fields, reason = _solve(p, branches, params.formulation, path, numerics,
-                                not (concrete or eager))
-    if (branches is None and (concrete or eager) and int(fields["result"]) == 2
+        fields, reason = _solve(p, branches, params.formulation, path, numerics, not on_host)
+    if (branches is None and on_host and int(fields["result"]) == 2
             and int(reason) in _SCAN_FAILURES):
-        if eager:
+        if not concrete:  # an eager gradient: the program with the fallback, as when traced
             fields, reason = _solve(p, None, params.formulation, path, numerics, True)
         else:
             branches = closed_family(params, numerics, force=True)
