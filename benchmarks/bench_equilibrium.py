@@ -64,7 +64,7 @@ def main(argv=None):
         return float(u[0]), float(u[1]), bool(ok)
 
     def eq_tuple(eq):
-        eq.moment_base.block_until_ready()
+        jax.block_until_ready(eq.moment_base)
         return float(eq.moment_base), float(eq.contact_force), eq.converged
 
     def run_b():

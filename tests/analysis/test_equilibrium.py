@@ -231,6 +231,33 @@ def test_a_cached_familys_warm_path_is_kept_and_rebuilt_for_another_family(lily)
     assert E._warm_paths[key] is not warm
 
 
+def test_a_concrete_call_returns_host_fields_equal_to_the_traced_ones(lily):
+    """A concrete call's fields are NumPy arrays (the warm path reads one packed vector from
+    the device; the first call copies its fields once), of the traced fields' shapes and
+    dtypes and, case by case, their values (Newton's tolerance apart); a traced call's are
+    JAX arrays."""
+    from antherjax.analysis import equilibrium as E, family
+
+    family.clear_cache()
+    for lam, path in ((1.6, "dehydration"), (1.9, "dehydration"), (1.3, "dehydration"),
+                      (1.8, "rehydration")):
+        traced = jax.jit(lambda l, path=path: aj.equilibrium(lily, l, path=path))(lam)
+        for call in range(3):  # first call (located near λ0⁺), family located, warm path
+            eq = aj.equilibrium(lily, lam, path=path)
+            for name in E.FIELDS:
+                host, ref = getattr(eq, name), getattr(traced, name)
+                assert isinstance(host, np.ndarray) and not isinstance(host, jax.Array), name
+                assert isinstance(ref, jax.Array), name
+                assert host.shape == ref.shape and host.dtype == ref.dtype, (name, call)
+                if host.dtype == np.float64:
+                    np.testing.assert_allclose(host, ref, rtol=0, equal_nan=True,
+                                               atol=2 * Numerics().newton_tol
+                                               * (1 + float(np.max(np.abs(ref)))))
+                else:
+                    assert np.array_equal(host, ref), (name, call)
+    family.clear_cache()
+
+
 def test_the_warm_path_takes_parameters_held_as_jax_arrays(lily):
     """A parameter set whose fields are concrete jax arrays (set by `eqx.tree_at`, as the fit
     layer does) packs to a jax vector; its warm calls fill λ0⁺ into a NumPy copy."""

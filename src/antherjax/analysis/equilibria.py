@@ -35,11 +35,21 @@ from ..model.params import AntherParams, is_concrete
 from ..solvers.numerics import DEFAULT, GUESS_NUMERICS, Numerics
 from .branches import locate, select_case
 from .equilibrium import (
-    RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, host_result,
+    RESULTS, Equilibrium, Path, case_of_vector, equilibrium_of_vector, result_code,
 )
 from .family import closed_family, family_jacobians
 from .guesses import swept_guess
 
+
+
+def host_result(p, lam_plus, branches, case, conv, fields):
+    """`result_code` on the host for the output `fields` of `case_of_vector` (one solve, or
+    arrays of them over the NumPy array `lam_plus`)."""
+    return np.asarray(result_code(
+        np.asarray(p), lam_plus, np.asarray(branches.ok), np.asarray(branches.always_open),
+        case, np.asarray(conv), np.asarray(fields["contact_force"]),
+        np.asarray(fields["contact_s"]), np.asarray(fields["tip"])[..., 2], xp=np,
+    ))
 
 class Equilibria(eqx.Module):
     """Equilibria of one parameter set at many λ0⁺ (arrays of a common length n).

@@ -79,6 +79,9 @@ class Equilibrium(eqx.Module):
     - `y_symmetry`: $y(s_c)$ in case I, $y(1)$ in cases II and III.
     - `tip`: $(x, y, \theta, m)$ at the contact point (case I) or the tip (cases II, III).
     - `stable`: whether the equilibrium is stable; `result`: a code of `RESULTS` (0 = ok).
+
+    A concrete call (plain values in, not inside `jit`, `grad` or `vmap`) returns its fields
+    as NumPy arrays, read from the device once; a traced one returns JAX arrays (tracers).
     """
 
     params: AntherParams
@@ -347,30 +350,35 @@ _solve = Program("equilibrium", equilibrium_of_vector, static_argnums=(2, 3, 4, 
                  reverse=True, adjoint=_solve_adjoint)
 
 
+#: The fields `checked_case_of_vector` packs (all but `result`): name, shape, host dtype.
+PACKED = tuple((n, (4,) if n == "tip" else (), {"case_code": np.int64, "stable": np.bool_}.get(
+    n, np.float64)) for n in FIELDS if n != "result")
+
+
 def checked_case_of_vector(p, branches, formulation: str, numerics: Numerics, case: int,
                            guess=None, jacobians=None, fallback: bool = True):
-    """`case_of_vector`, and beside its fields what the host's result code reads, packed in
-    one vector (Newton's flag, F, s_c, θ at the tip, the branches' `ok` and `always_open`):
-    one device-to-host copy instead of six (≈ 40 µs of a ≈ 0.7 ms call)."""
+    """`case_of_vector`'s fields (`PACKED`), then what the host's result code reads (Newton's
+    flag, F, s_c, θ at the tip, the branches' `ok`, `always_open`), in one float64 vector:
+    one device-to-host copy a call ([`unpack_fields`][antherjax.analysis.equilibrium.unpack_fields])."""
     fields, conv = case_of_vector(p, branches, formulation, numerics, case, guess, jacobians,
                                   fallback)
-    checks = jnp.stack([conv, fields["contact_force"], fields["contact_s"], fields["tip"][2],
-                        branches.ok.astype(conv.dtype), branches.always_open.astype(conv.dtype)])
-    return fields, checks
+    checks = (conv, fields["contact_force"], fields["contact_s"], fields["tip"][2],
+              branches.ok, branches.always_open)
+    return jnp.concatenate([jnp.ravel(fields[name]).astype(jnp.float64) for name, _, _ in PACKED]
+                           + [jnp.stack([jnp.asarray(c).astype(jnp.float64) for c in checks])])
+
+
+def unpack_fields(packed: np.ndarray) -> tuple[dict, list]:
+    """The host's (NumPy) fields and checks (Python floats) of `checked_case_of_vector`."""
+    fields, i = {}, 0
+    for name, shape, dtype in PACKED:
+        n = math.prod(shape)
+        fields[name], i = packed[i:i + n].reshape(shape).astype(dtype), i + n
+    return fields, packed[i:].tolist()
 
 
 #: A concrete call whose closed family is known (cached, or given) runs only its case.
 _solve_case = Program("equilibrium-case", checked_case_of_vector, static_argnums=(2, 3, 4, 7))
-
-
-def host_result(p, lam_plus, branches, case, conv, fields):
-    """`result_code` on the host for the output `fields` of `case_of_vector` (one solve, or
-    arrays of them over the NumPy array `lam_plus`)."""
-    return np.asarray(result_code(
-        np.asarray(p), lam_plus, np.asarray(branches.ok), np.asarray(branches.always_open),
-        case, np.asarray(conv), np.asarray(fields["contact_force"]),
-        np.asarray(fields["contact_s"]), np.asarray(fields["tip"])[..., 2], xp=np,
-    ))
 
 
 class WarmPath:
@@ -413,8 +421,7 @@ class WarmPath:
         bound = self._calls.get((case, chord))
         if bound is None:
             bound = self._calls[case, chord] = self._bind(case, chord)
-        fields, checks = bound[0](p, *bound[1])
-        return fields, np.asarray(checks).tolist()
+        return unpack_fields(np.asarray(bound[0](p, *bound[1])))
 
     def _bind(self, case, chord):
         # Without the chord (case III, or Newton after a chord that stopped short) no
@@ -525,6 +532,8 @@ def equilibrium(
             float(p[rod.LAMBDA_PLUS]), path)
     else:
         fields, reason = _solve(p, branches, params.formulation, path, numerics, not on_host)
+        if concrete:  # host values, as the warm path's (one copy)
+            fields = jax.device_get(fields)
     if (branches is None and on_host and int(fields["result"]) == 2
             and int(reason) in _SCAN_FAILURES):
         if not concrete:  # an eager gradient: the program with the fallback, as when traced
