@@ -197,3 +197,33 @@ def test_ctrl_c_while_the_chains_are_started_stops_them(density, monkeypatch):
     full = run_chains(warm, chunk_keys, starts, s.target, frame, fmap, s.fast, WARMUP,
                       n_chunks * size, size)
     np.testing.assert_array_equal(got.positions, full.positions[:, :kept])
+
+
+def test_the_initial_metric_narrows_the_stiffer_directions_to_their_curvature(density):
+    """`initial_metric` is symmetric with eigenvalues in (0, 1]; along each narrowed
+    eigenvector v (eigenvalue μ < 1) the log density's curvature at the fit, from second
+    differences of its values alone (not the gradient the metric was built from), over the
+    same step, is 1/μ; the other directions keep the Laplace metric's unit scale. (Over 10×
+    that step the stiffest direction's curvature is already 26 % lower: the density is not
+    quadratic on the posterior's scale there; what is tested is the metric's definition.)"""
+    s, fmap, frame, *_ = density
+    inv_mass = np.asarray(chains.initial_metric(s.target, frame, fmap, s.fast))
+    np.testing.assert_allclose(inv_mass, inv_mass.T, atol=1e-12)
+    mu, vec = np.linalg.eigh(inv_mass)
+    assert np.all(mu > 0) and np.all(mu <= 1 + 1e-12)
+    assert mu[0] < 0.5  # the λ0⁺–Φ ridge: stiffer than Gauss–Newton's Laplace metric
+    logdensity = chains.whitened(s.target, fmap, s.fast, frame)
+    h = chains.HESSIAN_STEP
+    for m, v in zip(mu, vec.T):
+        if m > 1 - 1e-9:
+            continue
+        f = [float(logdensity(jnp.asarray(t * h * v))) for t in (-1.0, 0.0, 1.0)]
+        curvature = -(f[0] - 2 * f[1] + f[2]) / h**2
+        assert curvature == pytest.approx(1 / m, rel=1e-5)
+
+
+def test_the_initial_metric_is_the_laplace_one_where_the_density_is_not_finite(density):
+    s, fmap, frame, *_ = density
+    broken = s.target._replace(data=s.target.data._replace(sigma_um=jnp.asarray(np.nan)))
+    inv_mass = np.asarray(chains.initial_metric(broken, frame, fmap, s.fast))
+    np.testing.assert_array_equal(inv_mass, np.eye(inv_mass.shape[0]))

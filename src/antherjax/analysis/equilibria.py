@@ -41,7 +41,6 @@ from .family import closed_family, family_jacobians
 from .guesses import swept_guess
 
 
-
 def host_result(p, lam_plus, branches, case, conv, fields):
     """`result_code` on the host for the output `fields` of `case_of_vector` (one solve, or
     arrays of them over the NumPy array `lam_plus`)."""
@@ -50,6 +49,7 @@ def host_result(p, lam_plus, branches, case, conv, fields):
         case, np.asarray(conv), np.asarray(fields["contact_force"]),
         np.asarray(fields["contact_s"]), np.asarray(fields["tip"])[..., 2], xp=np,
     ))
+
 
 class Equilibria(eqx.Module):
     """Equilibria of one parameter set at many λ0⁺ (arrays of a common length n).

@@ -12,6 +12,12 @@ demo wall's posterior differ by 2–3× in some seeds, and by 8× in one). A com
 chains in threads run on separate cores, each at its own pace. Each chain's draws are
 deterministic for its key and do not depend on how many chains run beside it.
 
+**Why the warm-up starts from the curvature at the fit.** The Laplace metric is
+Gauss–Newton's, which misses the ridge's curvature: one or two directions of η are 5–1600×
+stiffer at the fit than it says, and they set the warm-up's step sizes until the slow windows
+have estimated the covariance ([`initial_metric`][antherjax.fit.chains.initial_metric]
+narrows them).
+
 **Why the first adaptation window caps the trajectory.** That window (Stan's first 75 steps)
 runs with the Laplace metric, whose scales are off by up to 20× along the λ0⁺–Φ ridge (the
 ridge is flat to first order, so the Gauss–Newton curvature misses it): the step size falls
@@ -92,11 +98,47 @@ def schedule(n_warmup: int) -> tuple[np.ndarray, int]:
 TARGET_ACCEPT = 0.9
 
 
-@program("posterior-warm-up", static_argnums=(4, 5, 6, 7))
-def warm_up(key, position, target, frame, free, spec, n_warmup, target_accept=TARGET_ACCEPT):
+#: Step (in η) of the central differences that give the log density's Hessian at the point
+#: fit ([`initial_metric`][antherjax.fit.chains.initial_metric]).
+HESSIAN_STEP = 1e-3
+
+
+@program("posterior-initial-metric", static_argnums=(2, 3))
+def initial_metric(target, frame, free, spec):
+    r"""The warm-up's first inverse mass matrix in η: the Laplace metric (the identity), with
+    every direction in which the log density is stiffer at the point fit (η = 0) narrowed to
+    that curvature, $M^{-1} = V\,\mathrm{diag}(1/\max(\lambda_i, 1))\,V^\top$ for the
+    eigenpairs $(\lambda_i, V)$ of the negative Hessian (central differences of the gradient,
+    step `HESSIAN_STEP`, one batched call); the identity where any value there is not finite.
+
+    Why: the Laplace covariance is Gauss–Newton's, which misses the curvature along the
+    λ0⁺–Φ ridge (flat to first order), so on the demo walls one or two directions of η are
+    stiffer than the metric: closed 66×, open 37× and 26×, curled 5.4×, partial 1580×. The
+    first window's step size then fell to that direction's width and its trees ran to their
+    cap, and the first slow window, which starts from the same metric, took 40–50 leapfrog
+    steps a step: a chain's warm-up cost as many gradients as 700–900 of its draws. Softer
+    directions are left at the Laplace scale, not widened: the posterior's mass can lie far
+    from the fit along the ridge (the open wall's, 12 σ of the Laplace scale away), where the
+    curvature at the fit says nothing; the slow windows estimate the covariance from draws as
+    before (measured: docs/fitting.md, "Re-measured 2026-12-21 (12)")."""
+    logdensity = whitened(target, free, spec, frame)
+    eye = jax.numpy.eye(frame.chol.shape[0])
+    d = eye.shape[0]
+    values, grads = jax.vmap(jax.value_and_grad(logdensity))(
+        jax.numpy.concatenate([HESSIAN_STEP * eye, -HESSIAN_STEP * eye]))
+    hess = -(grads[:d] - grads[d:]) / (2.0 * HESSIAN_STEP)
+    lam, vec = jax.numpy.linalg.eigh(0.5 * (hess + hess.T))
+    good = jax.numpy.all(jax.numpy.isfinite(values)) & jax.numpy.all(jax.numpy.isfinite(lam))
+    return jax.numpy.where(good, (vec / jax.numpy.maximum(lam, 1.0)) @ vec.T, eye)
+
+
+@program("posterior-warm-up", static_argnums=(5, 6, 7, 8))
+def warm_up(key, position, inv_mass0, target, frame, free, spec, n_warmup,
+            target_accept=TARGET_ACCEPT):
     """Window adaptation of one chain from `position` (η): its last state, step size and
-    inverse mass matrix (dense, started at the identity: the Laplace metric). The step size
-    is tuned to a mean acceptance of `target_accept` (dual averaging, as Stan's adapt_delta).
+    inverse mass matrix (dense, started at `inv_mass0`: [`initial_metric`][antherjax.fit.chains.initial_metric]).
+    The step size is tuned to a mean acceptance of `target_accept` (dual averaging, as Stan's
+    adapt_delta).
 
     Stan's schedule in two runs of BlackJAX's `staged_adaptation`: its first window (step
     size only, the Laplace metric) with trees capped at `WARMUP_MAX_DOUBLINGS`, then the slow
@@ -105,11 +147,11 @@ def warm_up(key, position, target, frame, free, spec, n_warmup, target_accept=TA
     blackjax = import_blackjax()
     logdensity = whitened(target, free, spec, frame)
     rows, n_first = schedule(n_warmup)
-    eye = jax.numpy.eye(position.shape[0])
 
     def stage(k, start, step, rows_here, **extra):
         adapt = blackjax.staged_adaptation(
-            blackjax.nuts, logdensity, metric="welford_dense", initial_inverse_mass_matrix=eye,
+            blackjax.nuts, logdensity, metric="welford_dense",
+            initial_inverse_mass_matrix=inv_mass0,
             initial_step_size=step, schedule_fn=lambda n: jax.numpy.asarray(rows_here),
             target_acceptance_rate=target_accept,
             adaptation_info_fn=lambda state, info, adaptation_state: None, **extra)
@@ -159,15 +201,17 @@ POLL_S = 0.2
 
 
 def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup: int,
-               draws: int, chunk: int, bar=None, target_accept: float = TARGET_ACCEPT
-               ) -> ChainDraws:
+               draws: int, chunk: int, bar=None, target_accept: float = TARGET_ACCEPT,
+               inv_mass0=None) -> ChainDraws:
     """Warm-up and draws of every chain, each in its own thread (at most one per core).
 
     **Arguments:** `warm_keys` (chains, 2) and `chunk_keys` (chunks, chains, 2): PRNG keys;
     `starts` (chains, d): starting η; `target`, `frame`, `free`, `spec`: the whitened log
     density ([`antherjax.fit.chains.whitened`][]); `warmup`, `draws`: steps per chain;
     `chunk`: draws per compiled call; `bar`: a tqdm bar updated by `chunk` draws, or None;
-    `target_accept`: the adaptation's target acceptance rate.
+    `target_accept`: the adaptation's target acceptance rate; `inv_mass0`: the warm-up's first
+    inverse mass matrix (d, d) in η ([`initial_metric`][antherjax.fit.chains.initial_metric];
+    None: the identity, the Laplace metric).
 
     **Returns:** a [`antherjax.fit.chains.ChainDraws`][] of the first `draws` draws.
 
@@ -178,6 +222,8 @@ def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup:
     second Ctrl-C comes while the chains finish theirs, the KeyboardInterrupt is raised.
     """
     chains = len(starts)
+    if inv_mass0 is None:
+        inv_mass0 = np.eye(np.shape(starts)[1])
     size = min(chunk, draws)
     stop = threading.Event()
     lock = threading.Lock()
@@ -192,8 +238,8 @@ def run_chains(warm_keys, chunk_keys, starts, target, frame, free, spec, warmup:
         try:
             if stop.is_set():  # stopped before this chain began (workers < chains, Ctrl-C)
                 return
-            state, eps[i], imm = warm_up(warm_keys[i], starts[i], target, frame, free, spec,
-                                         warmup, float(target_accept))
+            state, eps[i], imm = warm_up(warm_keys[i], starts[i], inv_mass0, target, frame,
+                                         free, spec, warmup, float(target_accept))
             for keys in chunk_keys:
                 if stop.is_set():
                     return

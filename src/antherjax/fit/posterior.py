@@ -59,7 +59,7 @@ from ..errors import ConvergenceError, ParameterError
 from ..model.constants import CASE_CODES
 from ..model.params import AntherParams
 from ..solvers.numerics import DEFAULT
-from .chains import TARGET_ACCEPT, import_blackjax, run_chains
+from .chains import TARGET_ACCEPT, import_blackjax, initial_metric, run_chains
 from .curve import WallSpec, sensitivity
 from .diagnostics import DOWN_WEIGHTED
 from .free import FreeMap
@@ -494,7 +494,8 @@ def sample_posterior(
     try:
         got = run_chains(np.asarray(jax.random.split(k_warm, chains)), chunk_keys,
                          jnp.asarray(etas), target, frame, fmap, fast, int(warmup), int(draws),
-                         int(chunk), bar, target_accept=target_accept)
+                         int(chunk), bar, target_accept=target_accept,
+                         inv_mass0=initial_metric(target, frame, fmap, fast))
     finally:
         if bar is not None:
             bar.close()
