@@ -114,11 +114,11 @@ def initial_metric(target, frame, free, spec):
     Why: the Laplace covariance is Gauss–Newton's, which misses the curvature along the
     λ0⁺–Φ ridge (flat to first order), so on the demo walls one or two directions of η are
     stiffer than the metric: closed 66×, open 37× and 26×, curled 5.4×, partial 1580×. The
-    first window's step size then fell to that direction's width and its trees ran to their
-    cap, and the first slow window, which starts from the same metric, took 40–50 leapfrog
-    steps a step: a chain's warm-up cost as many gradients as 700–900 of its draws. Softer
+    first window's step size then fell to that direction's width and most of its trees ran to
+    their cap, and the slow windows, which start from the same metric, took 40–50 leapfrog
+    steps a step: a chain's warm-up cost as many gradients as 750–1000 of its draws. Softer
     directions are left at the Laplace scale, not widened: the posterior's mass can lie far
-    from the fit along the ridge (the open wall's, 12 σ of the Laplace scale away), where the
+    from the fit along the ridge (the open wall's, ≈ 12 Laplace σ away), where the
     curvature at the fit says nothing; the slow windows estimate the covariance from draws as
     before (measured: docs/fitting.md, "Re-measured 2026-12-21 (12)")."""
     logdensity = whitened(target, free, spec, frame)
