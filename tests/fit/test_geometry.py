@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from antherjax.fit.geometry import (
-    circle_curvature, curve_distance, from_model_frame, kabsch, rotate, signed_distance,
-    to_model_frame,
+    arc_distance, circle_curvature, curve_distance, from_model_frame, kabsch, rotate,
+    signed_distance, to_model_frame,
 )
 
 
@@ -101,3 +101,31 @@ def test_curve_distance_gradient_is_the_normal_component():
     q = jnp.asarray([[1.5, 0.8], [0.1, 1.7]])
     grad = jax.grad(lambda r: jnp.sum(curve_distance(q, r * cx, r * cy)[0]))(1.0)
     assert float(grad) == pytest.approx(2 * 2.0, rel=1e-6)  # d = rR − |q|: ∂d/∂r = R each
+
+
+@pytest.mark.parametrize("dtheta", [2.5, -4.0, 1e-7, 0.0, 7.0])
+def test_arc_distance_is_the_distance_to_the_dense_arc(dtheta):
+    # The closed form against the arc sampled at 2e5 points (a polyline exact to ~1e-11 here),
+    # for points near and far, on both sides and beyond both ends; straight (0, 1e-7) and
+    # over-turned (7 rad > 2π: the whole circle) arcs included.
+    from antherjax.model import rod
+
+    rng = np.random.default_rng(3)
+    x0, y0, th0, lam, length = 0.3, -0.2, 2.0, 1.3, 0.9
+    cx, cy, _ = rod.arc(x0, y0, th0, lam, dtheta, jnp.linspace(0.0, length, 200001))
+    q = jnp.asarray(rng.normal(0.0, 1.0, (400, 2)) + np.array([x0, y0]))
+    d = np.asarray(arc_distance(q, x0, y0, th0, lam, dtheta, length))
+    ref = np.asarray(signed_distance(q, cx, cy))
+    np.testing.assert_allclose(d, ref, rtol=0, atol=1e-9)
+
+
+def test_arc_distance_is_smooth_through_a_straight_wall():
+    # d and its derivative in the turning rate are continuous at θ' = 0 (no 1/κ anywhere):
+    # the derivative there matches central differences across it.
+    q = jnp.asarray([[0.1, 0.5], [-0.4, 0.9], [0.6, 1.4], [0.2, 2.5]])  # the last beyond the end
+    f = lambda k: jnp.sum(arc_distance(q, 0.3, 0.0, 2.0, 1.2, k, 1.0))  # noqa: E731
+    h = 1e-5
+    fd = (float(f(h)) - float(f(-h))) / (2 * h)
+    assert np.isfinite(float(jax.grad(f)(0.0)))
+    assert float(jax.grad(f)(0.0)) == pytest.approx(fd, rel=1e-8, abs=1e-10)
+    assert float(f(1e-12)) == pytest.approx(float(f(0.0)), abs=1e-11)

@@ -1,6 +1,6 @@
 r"""Plane geometry of the fit: rigid maps, the signed point-to-curve distance (to a polyline,
-and to the smooth spline through it), weighted Kabsch/ICP placement, and the outline's own
-curvature.
+to the smooth spline through it, and to a circular arc in closed form), weighted Kabsch/ICP
+placement, and the outline's own curvature.
 
 Points are arrays of shape (..., 2). The data→model map is $q = R(\varphi)\,d + t$ with
 $R(\varphi)$ the anticlockwise rotation by φ; [`rotate`][antherjax.fit.geometry.rotate] is the
@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..cache import program
+from ..model import rod
 from .free import array_module
 
 
@@ -57,6 +58,52 @@ def signed_distance(q, cx, cy):
     perp = cross / jnp.sqrt(len2[j])
     end = jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(pick(d2) + 1e-30)
     return jnp.where(interior, perp, end)
+
+
+def arc_distance(q, x_start, y_start, theta_start, lam, dtheta, length):
+    r"""Signed distance (+ on the left) of points q (n, 2) to the circular arc of
+    [`antherjax.model.rod.arc`][] on s ∈ [0, `length`], in closed form: no projection search.
+
+    About the arc's midpoint $P_m$ (tangent $t_m$, left normal $n_m$), with $w = q - P_m$,
+    $a = w\cdot t_m$, $b = w\cdot n_m$ and the curvature $\kappa = \theta'/\lambda$, the
+    signed distance to the whole circle and the arc length from $P_m$ to the foot are
+
+    $$d = \frac{2b - \kappa(a^2 + b^2)}{1 + \sqrt{(1 - \kappa b)^2 + \kappa^2a^2}},\qquad
+      \sigma^* = \frac{\operatorname{atan2}(\kappa a,\ 1 - \kappa b)}{\kappa},$$
+
+    both smooth through κ = 0 (there d = b and σ* = a: a straight wall needs no special case).
+    Where |σ*| exceeds half the arc's length λ·`length` the nearest point is the nearer end, and
+    d is the distance to it, signed by the side of its tangent, which meets the circle's at the
+    arc's ends (C¹ in q and in the arc). Measured from the midpoint, the foot's angle lies in
+    (−π, π], so any arc turning through less than 2π is resolved; one turning further covers
+    the whole circle, where d is the distance to it."""
+    half = 0.5 * length
+    xm, ym, thm = rod.arc(x_start, y_start, theta_start, lam, dtheta, half)
+    wx, wy = q[:, 0] - xm, q[:, 1] - ym
+    c, s = jnp.cos(thm), jnp.sin(thm)
+    a, b = c * wx + s * wy, -s * wx + c * wy
+    kappa = dtheta / lam
+    g = 1.0 - kappa * b
+    d_circle = (2.0 * b - kappa * (a * a + b * b)) / (1.0 + jnp.sqrt(g * g + (kappa * a) ** 2
+                                                                      + 1e-30))
+    # σ* = (a/g)·atan(x)/x with x = κa/g where the foot is within 45° of the normal's side
+    # (always so as κ → 0); elsewhere κ is far from 0 and atan2(κa, g)/κ is safe.
+    near = (g > 0) & (jnp.abs(kappa * a) < g)
+    x = jnp.where(near, kappa * a / jnp.where(near, g, 1.0), 0.0)
+    small = jnp.abs(x) < 1e-4
+    x_ = jnp.where(small, 1.0, x)
+    atanc = jnp.where(small, 1.0 - x * x / 3.0, jnp.arctan(x_) / x_)
+    k_ = jnp.where(near, 1.0, kappa)
+    foot = jnp.where(near, a / jnp.where(near, g, 1.0) * atanc, jnp.arctan2(kappa * a, g) / k_)
+    inside = jnp.abs(jax.lax.stop_gradient(foot)) <= lam * half
+    ends = []
+    for s_end in (0.0, length):
+        xe, ye, the = rod.arc(x_start, y_start, theta_start, lam, dtheta, s_end)
+        rx, ry = q[:, 0] - xe, q[:, 1] - ye
+        cross = jnp.cos(the) * ry - jnp.sin(the) * rx
+        ends.append(jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(rx * rx + ry * ry + 1e-30))
+    d_end = jnp.where(jnp.abs(ends[0]) <= jnp.abs(ends[1]), ends[0], ends[1])
+    return jnp.where(inside, d_circle, d_end)
 
 
 @functools.lru_cache(maxsize=8)

@@ -22,7 +22,10 @@ cost 13 ms on this CPU (measured; mostly loop and gather overhead at these sizes
   (`FastWall.varies`);
 - each point's distance is its exact projection onto the cubic Hermite curve through the RK4
   nodes ([`curve_distance`][antherjax.fit.likelihood.curve_distance]): smooth in the
-  parameters (no polyline kinks), and only the foot's segment carries tangents.
+  parameters (no polyline kinks), and only the foot's segment carries tangents; on case
+  III's free arc it is the exact distance to the arc in closed form
+  ([`antherjax.fit.geometry.arc_distance`][]), with no projection search: the open demo
+  wall's log-density gradient 31 → 18 µs (one-off probe, 2026-12-21).
 
 The wall is within ~10⁻⁶ L0 of the adaptive one (`wall_error`), and
 [`antherjax.sample_posterior`][] re-evaluates the exact likelihood at a subset of the draws.
@@ -44,7 +47,7 @@ from ..solvers.numerics import Numerics
 from ..solvers.scan import rk4_step
 from .curve import WallSpec, case_wall
 from .free import FreeMap
-from .geometry import signed_distance, to_model_frame
+from .geometry import arc_distance, signed_distance, to_model_frame
 
 #: Newton on the fixed-grid problem ([`newton_root`][antherjax.fit.likelihood.newton_root]):
 #: full steps from the anchor's first-order guess until a step is below `NEWTON_STOP` (at most
@@ -413,7 +416,13 @@ def distances_um(z, free: FreeMap, p_base, anchor, data: Data, spec):
     p_anchor, u_anchor, sens = nearest_anchor(anchor, p)
     if isinstance(spec, FastWall):
         w = fast_wall(p, p_anchor, u_anchor, sens, spec)
-        d = curve_distance(to_model_frame(data.points, rot, t), w.curve) * data.L0_um
+        q = to_model_frame(data.points, rot, t)
+        if spec.case == 3:  # the free arc: its distance in closed form, not projected
+            lam_f, dth_f = rod.free_state(p, spec.formulation)
+            d = arc_distance(q, p[rod.X0], jnp.zeros(()), rod.clamp_angle(p), lam_f, dth_f, 1.0)
+        else:
+            d = curve_distance(q, w.curve)
+        d = d * data.L0_um
         return d, w.ok & jnp.all(jnp.isfinite(d))
     cx, cy, state, ok = case_wall(p, p_anchor, u_anchor, sens, spec)
     bad = shooting.inadmissibility(spec.case, state.contact_force, state.contact_s,
