@@ -227,3 +227,29 @@ def test_the_loop_jacobian_is_the_forward_mode_one_to_its_difference_error(setup
     np.testing.assert_array_equal(r, np.asarray(r_ref))
     err = np.max(np.abs(jac - np.asarray(jac_ref))) / np.max(np.abs(np.asarray(jac_ref)))
     assert 0 < err < 1e-6
+
+
+def test_case_iii_distances_in_closed_form_are_those_to_the_arc_s_hermite_curve(
+        lily, lily_transitions):
+    # The open wall's distances are the arc's own (closed form, fit.geometry.arc_distance);
+    # the Hermite curve through 17 of its nodes, which they replaced, is within ~1e-7 L0 of
+    # the arc, so the two agree to that, sign included, at the fit and along the ridge.
+    import jax.numpy as jnp
+
+    from antherjax.fit.geometry import to_model_frame
+    from antherjax.fit.likelihood import curve_distance, distances_um, open_arc, to_z
+
+    s = setup_of(lily, lily_transitions, CASES["III"], "III")
+    fmap = FreeMap.of(("lambda_plus", "phi"))
+    t = s.target
+    for move in (0.0, 0.1, -0.1):
+        theta = np.asarray(s.theta0, dtype=float).copy()
+        theta[0] += move
+        z = to_z(jnp.asarray(theta), t, fmap.size)
+        d, ok = distances_um(z, fmap, t.p_base, t.anchor, t.data, s.fast)
+        p, rot, tr = fmap.unpack(z, t.p_base)
+        curve, arc_ok = open_arc(p, s.fast)
+        ref = curve_distance(to_model_frame(t.data.points, rot, tr), curve) * t.data.L0_um
+        assert bool(ok) and bool(arc_ok)
+        assert np.max(np.abs(np.asarray(d) - np.asarray(ref))) < 1e-6 * L0
+        assert np.max(np.abs(np.asarray(d))) > 1.0  # the points are µm off the wall, not on it

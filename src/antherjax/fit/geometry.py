@@ -86,8 +86,9 @@ def arc_distance(q, x_start, y_start, theta_start, lam, dtheta, length):
     g = 1.0 - kappa * b
     d_circle = (2.0 * b - kappa * (a * a + b * b)) / (1.0 + jnp.sqrt(g * g + (kappa * a) ** 2
                                                                       + 1e-30))
-    # σ* = (a/g)·atan(x)/x with x = κa/g where the foot is within 45° of the normal's side
-    # (always so as κ → 0); elsewhere κ is far from 0 and atan2(κa, g)/κ is safe.
+    # σ* = (a/g)·atan(x)/x with x = κa/g where the foot lies within 45° of the midpoint as
+    # seen from the centre (always so as κ → 0); elsewhere |κ|·|w| ≳ 1/2, so κ is far from 0
+    # and atan2(κa, g)/κ is safe.
     near = (g > 0) & (jnp.abs(kappa * a) < g)
     x = jnp.where(near, kappa * a / jnp.where(near, g, 1.0), 0.0)
     small = jnp.abs(x) < 1e-4
