@@ -275,6 +275,25 @@ def test_the_warm_path_takes_parameters_held_as_jax_arrays(lily):
                                                                               rel=1e-9)
 
 
+def test_a_first_call_just_above_a_snap_through_is_retried_with_the_whole_family():
+    # θ0 = π/2, 1e-6 above the snap-through on dehydration (`make stress` found it): the cheap
+    # location's coarse case I guess led Newton to an inadmissible state, and the first call
+    # raised where the call given the transitions returns case I. A concrete first call that
+    # fails is now retried with the whole family located on the host.
+    from antherjax.analysis import family
+
+    params = aj.AntherParams.lily(alpha=1000.0, beta=0.2, phi=5.0, x0=1 / 3,
+                                  theta0=math.pi / 2)
+    tr = aj.transitions(params)
+    lam = float(tr.snap_through) + 1e-6
+    ref = aj.equilibrium(params, lam, transitions=tr)
+    family.clear_cache()
+    first = aj.equilibrium(params, lam)
+    assert first.case == ref.case == "I"
+    assert float(first.contact_force) == pytest.approx(float(ref.contact_force), rel=1e-8)
+    assert reintegrate_bc(first) < 1e-8
+
+
 @pytest.mark.parametrize("lam, field", [(1.6, "contact_force"), (1.9, "moment_base"),
                                         (1.2, "tip")])
 def test_an_eager_gradient_takes_the_cases_pullback_and_equals_the_traced_one(lam, field,

@@ -521,10 +521,10 @@ def equilibrium(
         # A new parameter set gets only what this λ0⁺ needs (located inside the compiled
         # solve); one met once before is located now, whole, and cached.
         branches = closed_family(params, numerics)
-    # Concrete calls retry a failed coarse scan on the host with the whole family (compiled
-    # only if ever needed); traced calls carry that fallback inside the program. An eager
-    # `jax.grad` (concrete primal values) decides on the host too: its forward is then the
-    # plain call's program, and only a failed scan runs the program with the fallback.
+    # A concrete first call that fails for any reason (a failed coarse scan, or a solve from
+    # its coarse guess ending off the branch, 1e-6 above a snap-through) is retried with the
+    # whole family (compiled if ever needed); traced calls carry the scan's fallback inside the
+    # program. An eager `jax.grad` reruns only a failed scan, in the fallback's program.
     concrete = is_concrete(p)
     on_host = eager_reverse([p])  # concrete, or an eager gradient's
     if concrete and branches is not None and is_concrete(branches.opening):
@@ -534,11 +534,11 @@ def equilibrium(
         fields, reason = _solve(p, branches, params.formulation, path, numerics, not on_host)
         if concrete:  # host values, as the warm path's (one copy)
             fields = jax.device_get(fields)
-    if (branches is None and on_host and int(fields["result"]) == 2
-            and int(reason) in _SCAN_FAILURES):
-        if not concrete:  # an eager gradient: the program with the fallback, as when traced
+    code = int(fields["result"]) if branches is None and on_host else 0  # traced: no retry
+    if code != 0:
+        if not concrete and code == 2 and int(reason) in _SCAN_FAILURES:  # an eager gradient
             fields, reason = _solve(p, None, params.formulation, path, numerics, True)
-        else:
+        elif concrete:
             branches = closed_family(params, numerics, force=True)
             fields, reason = warm_path(params, numerics, branches, key).fields(
                 float(p[rod.LAMBDA_PLUS]), path)
