@@ -521,10 +521,9 @@ def equilibrium(
         # A new parameter set gets only what this λ0⁺ needs (located inside the compiled
         # solve); one met once before is located now, whole, and cached.
         branches = closed_family(params, numerics)
-    # A concrete first call that fails for any reason (a failed coarse scan, or a solve from
-    # its coarse guess ending off the branch, 1e-6 above a snap-through) is retried with the
-    # whole family (compiled if ever needed); traced calls carry the scan's fallback inside the
-    # program. An eager `jax.grad` reruns only a failed scan, in the fallback's program.
+    # A concrete first call that fails (a coarse scan, or a solve from its coarse guess ending
+    # off the branch 1e-6 above a snap-through) is retried with the whole family; traced calls
+    # carry the scan's fallback inside the program; an eager `jax.grad` reruns only a failed scan.
     concrete = is_concrete(p)
     on_host = eager_reverse([p])  # concrete, or an eager gradient's
     if concrete and branches is not None and is_concrete(branches.opening):
@@ -535,13 +534,14 @@ def equilibrium(
         if concrete:  # host values, as the warm path's (one copy)
             fields = jax.device_get(fields)
     code = int(fields["result"]) if branches is None and on_host else 0  # traced: no retry
-    if code != 0:
-        if not concrete and code == 2 and int(reason) in _SCAN_FAILURES:  # an eager gradient
-            fields, reason = _solve(p, None, params.formulation, path, numerics, True)
-        elif concrete:
-            branches = closed_family(params, numerics, force=True)
-            fields, reason = warm_path(params, numerics, branches, key).fields(
-                float(p[rod.LAMBDA_PLUS]), path)
+    scan = code == 2 and int(reason) in _SCAN_FAILURES
+    if scan and not concrete:  # an eager gradient: the program with the fallback
+        fields, reason = _solve(p, None, params.formulation, path, numerics, True)
+    elif code != 0 and concrete:  # the retry's answer kept if it succeeds or the scan failed
+        branches = closed_family(params, numerics, force=True)
+        retry = warm_path(params, numerics, branches, key).fields(float(p[rod.LAMBDA_PLUS]), path)
+        if scan or int(retry[0]["result"]) == 0:
+            fields, reason = retry
     return _checked(assemble(params, numerics, fields), reason, path, throw)
 
 
