@@ -380,10 +380,16 @@ def open_arc(p, spec):
     lam_f, dth_f = rod.free_state(p, spec.formulation)
     curve = arc_curve(p[rod.X0], jnp.zeros(()), rod.clamp_angle(p), lam_f, dth_f, 1.0,
                       spec.n_steps)
+    return curve, arc_admissible(p, lam_f, dth_f) & jnp.all(jnp.isfinite(curve.nodes))
+
+
+def arc_admissible(p, lam_f, dth_f):
+    """Whether the free arc of `p` (final stretch and turning `lam_f`, `dth_f`) is an
+    admissible case III wall: its tip angle and least x (MODEL.md §3)."""
     min_x = rod.arc_min_x(p[rod.X0], rod.clamp_angle(p), lam_f, dth_f, 1.0)
     bad = shooting.inadmissibility(3, jnp.zeros(()), jnp.array(jnp.nan),
                                    rod.clamp_angle(p) + dth_f, min_x)
-    return curve, (bad == 0) & jnp.all(jnp.isfinite(curve.nodes))
+    return bad == 0
 
 
 class Data(NamedTuple):
@@ -415,15 +421,16 @@ def distances_um(z, free: FreeMap, p_base, anchor, data: Data, spec):
     p, rot, t = free.unpack(z, p_base)
     p_anchor, u_anchor, sens = nearest_anchor(anchor, p)
     if isinstance(spec, FastWall):
-        w = fast_wall(p, p_anchor, u_anchor, sens, spec)
         q = to_model_frame(data.points, rot, t)
-        if spec.case == 3:  # the free arc: its distance in closed form, not projected
+        if spec.case == 3:  # the free arc: its distance in closed form, no curve built
             lam_f, dth_f = rod.free_state(p, spec.formulation)
             d = arc_distance(q, p[rod.X0], jnp.zeros(()), rod.clamp_angle(p), lam_f, dth_f, 1.0)
+            ok = arc_admissible(p, lam_f, dth_f)
         else:
-            d = curve_distance(q, w.curve)
+            w = fast_wall(p, p_anchor, u_anchor, sens, spec)
+            d, ok = curve_distance(q, w.curve), w.ok
         d = d * data.L0_um
-        return d, w.ok & jnp.all(jnp.isfinite(d))
+        return d, ok & jnp.all(jnp.isfinite(d))
     cx, cy, state, ok = case_wall(p, p_anchor, u_anchor, sens, spec)
     bad = shooting.inadmissibility(spec.case, state.contact_force, state.contact_s,
                                    state.tip_angle, state.min_x)
