@@ -294,6 +294,18 @@ def test_a_first_call_just_above_a_snap_through_is_retried_with_the_whole_family
     assert reintegrate_bc(first) < 1e-8
 
 
+def test_starved_numerics_name_the_solve_that_failed_not_a_geometry():
+    # One Newton step cannot refine the opening hydration; the message had read from the
+    # unconverged solve that "the wall first touches the symmetry line away from its tip".
+    from antherjax.solvers.numerics import Numerics
+
+    with pytest.raises(aj.AntherError) as err:
+        aj.equilibrium(aj.AntherParams.lily(phi=5.0002), 1.9, numerics=Numerics(max_newton=1))
+    message = str(err.value)
+    assert "refining the opening hydration" in message and "did not converge" in message
+    assert "away from its tip" not in message and "\n" not in message
+
+
 @pytest.mark.parametrize("lam, field", [(1.6, "contact_force"), (1.9, "moment_base"),
                                         (1.2, "tip")])
 def test_an_eager_gradient_takes_the_cases_pullback_and_equals_the_traced_one(lam, field,

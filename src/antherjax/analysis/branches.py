@@ -84,6 +84,8 @@ REASONS = {
     5: "Newton continuation along the case I branch did not converge",
     6: "refining the case II fold did not converge",
     7: "the fixed-step branch samples failed a check (the adaptive path was not run)",
+    8: "refining the opening hydration (where the free arc first meets the symmetry line) "
+       "did not converge",
 }
 #: The `reason` of a fixed-step location that must be redone with the adaptive path.
 UNTRUSTED = 7
@@ -419,9 +421,11 @@ def _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
               ok_fold) -> ClosedBranches:
     never_closes = free["never_closes"]
     reason = jnp.select(
-        [never_closes, free["closed_at_start"], ~free["tip_first"] | (free["ok_open"] == 0),
+        # A failed opening solve is named before the geometry read from it (its tip angle is
+        # then not the opening's): with starved numerics it had been "touches away from its tip".
+        [never_closes, free["closed_at_start"], free["ok_open"] == 0, ~free["tip_first"],
          ~ok_ii, ~ok_i, has_fold & (ok_fold == 0)],
-        [1, 2, 3, 4, 5, 6],
+        [1, 2, 8, 3, 4, 5, 6],
         0,
     )
     return ClosedBranches(

@@ -62,7 +62,7 @@ def _one(p, quantity, static, path):
     if quantity == "opening":
         ev = free_arc_events(p, static)
         ok = (ev["ok_open"] > 0) & ev["tip_first"] & ~ev["never_closes"]
-        reason = jnp.select([ev["never_closes"], ~ok], [1, 3], 0)
+        reason = jnp.select([ev["never_closes"], ev["ok_open"] == 0, ~ok], [1, 8, 3], 0)
         return {"opening": ev["opening"], "ok": ok, "reason": reason}
     if quantity == "transitions":
         # A sweep keeps the four values only: no case I samples (equilibrium guesses).
