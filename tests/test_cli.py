@@ -189,3 +189,25 @@ def test_sensitivity_json_and_plot(capsys, tmp_path):
     assert set(data["indices"]) == {"phi", "theta0"}
     assert {"S1", "S1_conf", "ST", "ST_conf", "dgsm"} <= set(data["indices"]["phi"])
     assert any("10 % larger Φ" in line for line in data["summary"])
+
+
+def test_every_flag_of_every_command_says_what_it_is():
+    # Issue 13, item 7: every flag has help text, with its unit where it has one; the model
+    # parameters' flags are shared by most commands and say theirs (theta0 in radians).
+    import argparse
+
+    from antherjax.cli.commands import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    silent = []
+    for name, sub in commands.choices.items():
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            if not (action.help and action.help.strip()):
+                silent.append(f"{name} {'/'.join(action.option_strings) or action.dest}")
+    assert not silent, f"flags without help: {', '.join(silent)}"
+    theta0 = next(a for a in commands.choices["posterior"]._actions
+                  if "--theta0" in a.option_strings)
+    assert "radians" in theta0.help

@@ -16,8 +16,8 @@ a secant prediction. The samples are initial guesses and case boundaries for
 case II branch, where stability is exchanged) is refined from the parabola through the samples
 around the largest one by solving the augmented system $(x(1), m(1), \det J) = 0$.
 
-Samples are guesses and brackets, so they are solved at the cheap `GUESS_NUMERICS`; only the
-boundaries that decide a case (the tangency, the fold) are refined at the caller's numerics.
+Samples are guesses and brackets, solved at the cheap `GUESS_NUMERICS`; the boundaries that
+decide a case (the tangency, the fold) are refined at the caller's numerics.
 [`antherjax.analysis.branches.locate`][] traces the whole family (for the family cache, the
 diagrams, and as the fallback of the next one);
 [`antherjax.analysis.branches.locate_fast`][] the same samples with fixed-step RK4, the
@@ -34,7 +34,6 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from ..model import rod
-
 from ..solvers import shooting
 from ..solvers.implicit import implicit_root
 from ..solvers.numerics import Numerics
@@ -43,9 +42,8 @@ from ..solvers.scan import (
     refine_extremum, secant_scan, tangent_scan, tip_angle_fixed,
 )
 
-#: Samples along each branch; enough that every secant step converges for the presets and the
-#: stress-test ranges (tests/test_stress.py, `make stress`; the branches themselves are checked
-#: in tests/analysis/test_transitions.py and tests/analysis/test_continuation.py).
+#: Samples along each branch: every secant step converges for the presets and the stress ranges
+#: (`make stress`; the branches are checked in tests/analysis/test_{transitions,continuation}.py).
 N_CASE_II = 16
 N_CASE_I = 12
 #: Free-arc scan in the turning angle ψ of the unloaded wall (see `_lambda_for_turning`).
@@ -84,8 +82,7 @@ REASONS = {
     5: "Newton continuation along the case I branch did not converge",
     6: "refining the case II fold did not converge",
     7: "the fixed-step branch samples failed a check (the adaptive path was not run)",
-    8: "refining the opening hydration (where the free arc first meets the symmetry line) "
-       "did not converge",
+    8: "refining the opening hydration (the free arc's first touch of x = 0) did not converge",
 }
 #: The `reason` of a fixed-step location that must be redone with the adaptive path.
 UNTRUSTED = 7
@@ -421,8 +418,7 @@ def _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
               ok_fold) -> ClosedBranches:
     never_closes = free["never_closes"]
     reason = jnp.select(
-        # A failed opening solve is named before the geometry read from it (its tip angle is
-        # then not the opening's): with starved numerics it had been "touches away from its tip".
+        # a failed opening solve before the geometry read from it (its tip angle is not one)
         [never_closes, free["closed_at_start"], free["ok_open"] == 0, ~free["tip_first"],
          ~ok_ii, ~ok_i, has_fold & (ok_fold == 0)],
         [1, 2, 8, 3, 4, 5, 6],

@@ -21,10 +21,15 @@ def finite_float(text: str) -> float:
 
 def add_param_flags(parser: argparse.ArgumentParser) -> None:
     """`--preset`, one flag per parameter, `--formulation` and `--json`."""
-    parser.add_argument("--preset", choices=PRESETS, default="lily", help="base parameter set")
-    for flag in ("alpha", "beta", "phi", "kappa0", "lambda-minus", "x0", "theta0"):
-        parser.add_argument(f"--{flag}", type=finite_float, default=None)
-    parser.add_argument("--formulation", choices=("thin", "offset"), default=None)
+    from ..fit.options import FORMULATION_HELP, PARAM_HELP
+
+    parser.add_argument("--preset", choices=PRESETS, default="lily",
+                        help="parameter set giving every value not set by a flag (default: lily)")
+    for flag, text in PARAM_HELP:
+        parser.add_argument(f"--{flag}", type=finite_float, default=None,
+                            help=f"{text}; overrides the preset")
+    parser.add_argument("--formulation", choices=("thin", "offset"), default=None,
+                        help=FORMULATION_HELP)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 

@@ -289,15 +289,18 @@ def _cmd_sensitivity(args) -> int:
 
 
 def _add_study_flags(parser, quantities, samples_help):
-    parser.add_argument("--quantity", choices=quantities, required=True)
+    parser.add_argument("--quantity", choices=quantities, required=True,
+                        help="the output computed for each parameter set")
     parser.add_argument("--vary", required=True, metavar="NAME=LO:HI[,NAME=LO:HI...]",
                         help="parameters to vary (alpha beta phi kappa0 lambda_minus x0 theta0 "
                              "lambda_plus) and their ranges")
     parser.add_argument("--lambda-plus", type=finite_float, default=None,
                         help="hydration of an equilibrium output")
-    parser.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration")
+    parser.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration",
+                        help="of an equilibrium output: which branch where they overlap (the hysteresis between cases I and II): dehydration (coming from wet) or rehydration (coming from dry) (default: dehydration)")
     parser.add_argument("--samples", type=int, required=True, help=samples_help)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="random seed of the design (default: 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_param_flags(parser)
 
@@ -309,8 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p_eq = sub.add_parser("equilibrium", help="one equilibrium at a hydration lambda_plus")
-    p_eq.add_argument("--lambda-plus", type=finite_float, required=True)
-    p_eq.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration")
+    p_eq.add_argument("--lambda-plus", type=finite_float, required=True, metavar="STRETCH",
+                      help="hydration lambda_plus (dimensionless resting stretch of the epidermis; it falls as the wall dries)")
+    p_eq.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration",
+                      help="which branch where they overlap (the hysteresis between cases I and II): dehydration (coming from wet) or rehydration (coming from dry) (default: dehydration)")
     add_param_flags(p_eq)
     p_eq.set_defaults(func=_cmd_equilibrium)
 
@@ -319,7 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_tr.set_defaults(func=_cmd_transitions)
 
     p_fig = sub.add_parser("figures", help="write the figures (2a, 2b, 3, S4, S5, phase diagram) as PNG")
-    p_fig.add_argument("--out", default="out")
+    p_fig.add_argument("--out", default="out", metavar="DIR",
+                       help="folder for the PNG files (created; default: out)")
     p_fig.set_defaults(func=_cmd_figures)
 
 
@@ -364,7 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_st.add_argument("--load", type=finite_float, required=True, help="newtons")
     p_st.add_argument("--anther-length", type=finite_float, default=DEFAULT_ANTHER_LENGTH_M,
                       help="metres")
-    p_st.add_argument("--lambda-plus", type=finite_float, default=None)
+    p_st.add_argument("--lambda-plus", type=finite_float, default=None, metavar="STRETCH",
+                      help="hydration lambda_plus of the anther in the experiment, below the "
+                           "opening (default: the preset's lambda_minus, no layer mismatch)")
     p_st.add_argument("--L0", type=finite_float, default=LILY_L0, help="wall length, metres")
     p_st.add_argument("--h", type=finite_float, default=LILY_H, help="h*, metres")
     add_param_flags(p_st)
@@ -386,9 +394,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_an = sub.add_parser("animate", help="film of the dehydration/rehydration path (GIF or MP4)")
     p_an.add_argument("--out", required=True, help="file to write (.gif, or .mp4 with ffmpeg)")
-    p_an.add_argument("--path", choices=("dehydration", "rehydration", "both"), default="both")
+    p_an.add_argument("--path", choices=("dehydration", "rehydration", "both"), default="both",
+                      help="drying from wet, rewetting from dry, or both in turn (default: both)")
     p_an.add_argument("--frames", type=int, default=40, help="frames per path")
-    p_an.add_argument("--fps", type=finite_float, default=12.0)
+    p_an.add_argument("--fps", type=finite_float, default=12.0,
+                      help="frames per second of the film (default: 12)")
     p_an.add_argument("--range", type=finite_float, nargs=2, default=(0.56, 1.9),
                       metavar=("DRY", "WET"), help="lambda_plus range of the sweep")
     add_param_flags(p_an)
@@ -399,14 +409,18 @@ def build_parser() -> argparse.ArgumentParser:
     p_sw = sub.add_parser("sweep", help="one quantity over a design of parameter sets, to CSV")
     _add_study_flags(p_sw, ("opening", "transitions", "equilibrium"),
                      "parameter sets (a grid takes the largest k^D <= N)")
-    p_sw.add_argument("--design", choices=("sobol", "random", "grid"), default="sobol")
+    p_sw.add_argument("--design", choices=("sobol", "random", "grid"), default="sobol",
+                      help="how the box of --vary is filled: a scrambled Sobol' sequence, "
+                           "uniform random points or a regular grid (default: sobol)")
     p_sw.add_argument("--out", required=True, help="CSV file (rerun the same command to resume)")
     p_sw.add_argument("--processes", type=int, default=1,
                       help="local processes joined by jax.distributed on 127.0.0.1")
     p_sw.add_argument("--coordinator", default=None, metavar="HOST:PORT|auto",
                       help="several hosts: process 0's address (auto: SLURM's environment)")
-    p_sw.add_argument("--num-processes", type=int, default=None)
-    p_sw.add_argument("--process-id", type=int, default=None)
+    p_sw.add_argument("--num-processes", type=int, default=None,
+                      help="several hosts: how many processes in all (with --coordinator)")
+    p_sw.add_argument("--process-id", type=int, default=None,
+                      help="several hosts: this process's index, 0 to --num-processes - 1")
     p_sw.add_argument("--chunk", type=int, default=None, help="rows per jitted batch and write")
     p_sw.set_defaults(func=_cmd_sweep)
 
@@ -420,8 +434,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_se.set_defaults(func=_cmd_sensitivity)
 
     p_demo = sub.add_parser("demo", help="wild-type dehydration sweep and a Fig. 2a plot")
-    p_demo.add_argument("--out", default="out")
-    p_demo.add_argument("--points", type=int, default=28)
+    p_demo.add_argument("--out", default="out", metavar="DIR",
+                        help="folder for the plot of the configurations (created; default: out)")
+    p_demo.add_argument("--points", type=int, default=28,
+                        help="hydrations lambda_plus from 1.9 down to 0.56 (default: 28)")
     p_demo.set_defaults(func=_cmd_demo)
     return parser
 

@@ -3,6 +3,20 @@ text; the parser is built by `antherjax.cli`)."""
 
 from __future__ import annotations
 
+#: The model parameters' flags (`--alpha`, ...) and what each means, with its unit: shared by
+#: every command that takes parameters (`antherjax.cli.args.add_param_flags`).
+PARAM_HELP = (
+    ("alpha", "alpha = k-* L0*^2 / D*, stiffness ratio of the endothecium (> 0)"),
+    ("beta", "beta = k+* / k-*, epidermis to endothecium stiffness (> 0)"),
+    ("phi", "Phi = alpha beta h* / L0*, bilayer coupling (> 0)"),
+    ("kappa0", "preferred curvature of the endothecium, in units of 1/L0*"),
+    ("lambda-minus", "resting stretch lambda_minus of the endothecium (> 0)"),
+    ("x0", "locule half-width, in units of L0* (0 < x0 < 1)"),
+    ("theta0", "support angle between the locule base and the wall, in radians "
+               "(0 < theta0 <= pi)"),
+)
+FORMULATION_HELP = "bilayer formulation of the wall (default: the preset's)"
+
 FIT_HELP = "fit the model to a traced wall outline (CSV, ImageJ Results table or ROI)"
 FIT_DESCRIPTION = (
     "Fit the wall model to a traced locule wall: the hydration lambda_plus (and any other "
@@ -59,19 +73,11 @@ def add_fit_arguments(parser, number, presets) -> None:
     parser.add_argument("--preset", choices=presets, default="lily",
                         help="parameter set giving the fixed values of what is not free and the "
                         "start values of what is (default: lily)")
-    for flag, text in (
-            ("alpha", "alpha = k-* L0*^2 / D*, stiffness ratio of the endothecium (> 0)"),
-            ("beta", "beta = k+* / k-*, epidermis to endothecium stiffness (> 0)"),
-            ("phi", "Phi = alpha beta h* / L0*, bilayer coupling (> 0)"),
-            ("kappa0", "preferred curvature of the endothecium, in units of 1/L0*"),
-            ("lambda-minus", "resting stretch lambda_minus of the endothecium (> 0)"),
-            ("x0", "locule half-width, in units of L0* (0 < x0 < 1)"),
-            ("theta0", "support angle between the locule base and the wall, in radians "
-                        "(0 < theta0 <= pi)")):
+    for flag, text in PARAM_HELP:
         parser.add_argument(f"--{flag}", type=number, default=None,
                             help=f"{text}; overrides the preset")
     parser.add_argument("--formulation", choices=("thin", "offset"), default=None,
-                        help="bilayer formulation of the wall (default: the preset's)")
+                        help=FORMULATION_HELP)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object (params with value and stderr, case, rms, "
                         "outliers, adequate, warnings, ...); several files: a JSON list, "
