@@ -211,3 +211,12 @@ def test_every_flag_of_every_command_says_what_it_is():
     theta0 = next(a for a in commands.choices["posterior"]._actions
                   if "--theta0" in a.option_strings)
     assert "radians" in theta0.help
+
+
+@pytest.mark.parametrize("args", [["posterior", "x.csv", "--L0", "2000", "--seed", "x"],
+                                  ["equilibrium"], ["fit", "x.csv", "--loss", "l2"], []])
+def test_a_malformed_command_line_is_one_line(capsys, args):
+    with pytest.raises(SystemExit) as stop:
+        main(args)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count("\n") == 1 and "error:" in err and "--help" in err

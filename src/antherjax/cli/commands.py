@@ -305,8 +305,16 @@ def _add_study_flags(parser, quantities, samples_help):
     add_param_flags(parser)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line, as every other error of the CLI (argparse prints
+    the usage first; the line says where it is instead). Subcommands inherit the class."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="antherjax", description="Differentiable biomechanics of anther opening."
     )
     sub = parser.add_subparsers(dest="command", required=True)
