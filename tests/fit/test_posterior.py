@@ -5,16 +5,18 @@ a prior override; the corner plot and the CLI work."""
 import inspect
 import json
 import math
+import os
 import warnings
 
 import numpy as np
 import pytest
 
 import antherjax as aj
-from antherjax.cli import main
+from antherjax.cli import build_parser, main
 from antherjax.fit.posterior import Posterior, fast_wall_error
 
 L0 = 2000.0
+DEMO = os.path.join(os.path.dirname(__file__), "..", "..", "data", "demo")
 NOT_AN_OUTLINE = np.zeros((3, 2))  # would fail validation, so these errors come first
 
 
@@ -46,7 +48,6 @@ def test_bad_input_is_one_line_before_any_work(kwargs, match):
 
 def test_the_cli_and_the_library_share_the_default_target_acceptance():
     # the CLI does not import the sampler to build its parser, so the default is written twice
-    from antherjax.cli import build_parser
     from antherjax.fit.chains import TARGET_ACCEPT
 
     args = build_parser().parse_args(["posterior", "wall.csv", "--L0", "2000"])
@@ -408,3 +409,25 @@ def test_cli_posterior_ctrl_c_keeps_the_finished_draws(capsys, monkeypatch):
     assert data["interrupted"] is True and data["draws"] == 250 and data["chains"] == 2
     assert any("interrupted (Ctrl-C) after 250 of 500 draws" in w for w in data["warnings"])
     assert all(math.isfinite(data["params"][n]["mean"]) for n in ("lambda_plus", "phi"))
+
+
+def test_the_wall_length_comes_from_the_files_L0_um_line_when_not_given(monkeypatch, tmp_path):
+    # As in the fit (issue 13, item 7): `--L0` may be left out where the file says it.
+    import antherjax.fit.single as single
+
+    seen = []
+
+    def stop(outline, L0_um, *args, **kwargs):
+        seen.append(L0_um)
+        raise aj.ConvergenceError("stopped by the test")
+
+    monkeypatch.setattr(single, "fit_outline", stop)
+    out = aj.read_outline(os.path.join(DEMO, "lily_closed_case_ii.csv"))
+    with pytest.raises(aj.ConvergenceError, match="stopped by the test"):
+        aj.sample_posterior(out, None)
+    assert seen == [float(out.metadata["L0_um"])]
+    with pytest.raises(aj.ParameterError, match="no wall length") as err:
+        aj.sample_posterior(np.asarray(out.xy), None)
+    assert "\n" not in str(err.value)
+    args = build_parser().parse_args(["posterior", "wall.csv"])
+    assert args.L0 is None

@@ -346,8 +346,10 @@ def build_parser() -> argparse.ArgumentParser:
     p_po = sub.add_parser("posterior", help="posterior of a traced wall's free parameters (NUTS; "
                           "needs antherjax[posterior])")
     p_po.add_argument("file", help="outline: CSV with header x,y (micrometres) or ImageJ .roi/.zip")
-    p_po.add_argument("--L0", type=finite_float, required=True,
-                      help="the wall's reference length L0, micrometres")
+    p_po.add_argument("--L0", type=finite_float, default=None, metavar="UM",
+                      help="the wall's reference length L0 in micrometres (not the traced "
+                           "length, which is about lambda x L0); default: the file's "
+                           "'# L0_um:' line")
     p_po.add_argument("--free", default="lambda_plus,phi",
                       help="parameters to sample, comma-separated (default lambda_plus,phi)")
     p_po.add_argument("--draws", type=int, default=1000, help="kept draws per chain (Ctrl-C stops the chains and summarises the draws "

@@ -64,11 +64,9 @@ from .curve import WallSpec, sensitivity
 from .diagnostics import DOWN_WEIGHTED
 from .free import FreeMap
 from .geometry import rotate
-from .likelihood import (
-    Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch, opened_batch, to_z,
-    value_and_grad_batch, wall_error,
-)
-from .outline import Outline, validate_points
+from .likelihood import (Data, FastWall, Target, from_z, gauss_newton_precision, ll_batch,
+                         opened_batch, to_z, value_and_grad_batch, wall_error)
+from .outline import Outline, length_from, validate_points
 from .priors import Prior, parse_priors, prior_map, widen_prior
 from .ridge import make_frame, positions, prior_edges, ridge_anchors, solver_edges
 
@@ -375,7 +373,7 @@ def fit_notes(fit) -> list[str]:
 
 def sample_posterior(
     outline,
-    L0_um: float,
+    L0_um: float | None,
     params: AntherParams | None = None,
     *,
     free: Sequence[str] | str = ("lambda_plus", "phi"),
@@ -445,6 +443,7 @@ def sample_posterior(
     if noise_um is not None and not (isinstance(noise_um, (int, float)) and
                                      math.isfinite(noise_um) and noise_um > 0):
         raise ParameterError(f"noise_um must be a positive length in micrometres, got {noise_um!r}")
+    L0_um = length_from([outline], L0_um)
     if not (isinstance(L0_um, (int, float)) and math.isfinite(L0_um) and L0_um > 0):
         raise ParameterError(f"L0 must be a positive length in micrometres, got {L0_um!r}")
     blackjax = import_blackjax()
