@@ -411,7 +411,7 @@ def test_cli_posterior_ctrl_c_keeps_the_finished_draws(capsys, monkeypatch):
     assert all(math.isfinite(data["params"][n]["mean"]) for n in ("lambda_plus", "phi"))
 
 
-def test_the_wall_length_comes_from_the_files_L0_um_line_when_not_given(monkeypatch, tmp_path):
+def test_the_wall_length_comes_from_the_files_L0_um_line_when_not_given(monkeypatch):
     # As in the fit (issue 13, item 7): `--L0` may be left out where the file says it.
     import antherjax.fit.single as single
 

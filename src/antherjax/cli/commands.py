@@ -288,6 +288,14 @@ def _cmd_sensitivity(args) -> int:
     return 0
 
 
+#: What `--lambda-plus` and `--path` mean where they name one equilibrium.
+HYDRATION_HELP = ("hydration lambda_plus (dimensionless resting stretch of the epidermis; it "
+                  "falls as the wall dries)")
+PATH_HELP = ("which branch where they overlap (the hysteresis between cases I and II): "
+             "dehydration (coming from wet) or rehydration (coming from dry) (default: "
+             "dehydration)")
+
+
 def _add_study_flags(parser, quantities, samples_help):
     parser.add_argument("--quantity", choices=quantities, required=True,
                         help="the output computed for each parameter set")
@@ -297,7 +305,7 @@ def _add_study_flags(parser, quantities, samples_help):
     parser.add_argument("--lambda-plus", type=finite_float, default=None,
                         help="hydration of an equilibrium output")
     parser.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration",
-                        help="of an equilibrium output: which branch where they overlap (the hysteresis between cases I and II): dehydration (coming from wet) or rehydration (coming from dry) (default: dehydration)")
+                        help=f"of an equilibrium output: {PATH_HELP}")
     parser.add_argument("--samples", type=int, required=True, help=samples_help)
     parser.add_argument("--seed", type=int, default=0,
                         help="random seed of the design (default: 0)")
@@ -321,9 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_eq = sub.add_parser("equilibrium", help="one equilibrium at a hydration lambda_plus")
     p_eq.add_argument("--lambda-plus", type=finite_float, required=True, metavar="STRETCH",
-                      help="hydration lambda_plus (dimensionless resting stretch of the epidermis; it falls as the wall dries)")
+                      help=HYDRATION_HELP)
     p_eq.add_argument("--path", choices=("dehydration", "rehydration"), default="dehydration",
-                      help="which branch where they overlap (the hysteresis between cases I and II): dehydration (coming from wet) or rehydration (coming from dry) (default: dehydration)")
+                      help=PATH_HELP)
     add_param_flags(p_eq)
     p_eq.set_defaults(func=_cmd_equilibrium)
 
