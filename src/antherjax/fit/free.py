@@ -84,8 +84,10 @@ class FreeMap:
         allowed = NAMES + ((LENGTH,) if length else ())
         for name in free:
             if name == LENGTH and not length:
-                raise ParameterError("cannot fit 'L0' here: the wall length is free only in "
-                                     "single-outline fits (fit_outline)")
+                raise ParameterError("'L0' cannot be free here: the wall length is free only in "
+                                     "single-outline point fits (fit_outline; antherjax fit "
+                                     "--free lambda_plus,L0), not in joint or shared fits or the "
+                                     "posterior")
             if name not in allowed:
                 raise ParameterError(f"cannot fit {name!r}: choose from {', '.join(allowed)}")
         if len(set(free)) != len(free):
