@@ -214,9 +214,13 @@ def test_every_flag_of_every_command_says_what_it_is():
 
 
 @pytest.mark.parametrize("args", [["posterior", "x.csv", "--L0", "2000", "--seed", "x"],
-                                  ["equilibrium"], ["fit", "x.csv", "--loss", "l2"], []])
+                                  ["equilibrium"], ["fit", "x.csv", "--loss", "l2"], [],
+                                  ["fit", "x.csv", "--bogus", "1"], ["nosuch"]])
 def test_a_malformed_command_line_is_one_line(capsys, args):
     with pytest.raises(SystemExit) as stop:
         main(args)
     err = capsys.readouterr().err
     assert stop.value.code == 2 and err.count("\n") == 1 and "error:" in err and "--help" in err
+    if args:  # the command's own help, where there is one
+        assert f"antherjax {args[0]} --help" in err or (args == ["nosuch"] and
+                                                        "(see antherjax --help)" in err)

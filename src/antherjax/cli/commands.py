@@ -317,8 +317,11 @@ class OneLineParser(argparse.ArgumentParser):
     """argparse with its errors on one line, as every other error of the CLI (argparse prints
     the usage first; the line says where it is instead). Subcommands inherit the class."""
 
+    command = None  # set by `main`: the command named, whose help an unknown flag points to
+
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        where = f"{self.prog} {self.command}" if self.command else self.prog
+        self.exit(2, f"{self.prog}: error: {message} (see {where} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -463,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
+    # argparse reports unknown flags from the top parser: point them to the command's help
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    parser.command = next((a for a in argv[:1] if a in commands.choices), None)
     args = parser.parse_args(argv)
     args._argv = argv  # `sweep --processes` starts copies of this command
     from ..errors import AntherError, one_line
