@@ -203,3 +203,26 @@ def test_cli_phenotype_text(capsys):
 def test_cli_bad_values_exit_2(capsys, args, words):
     code, out, err = _run(args, capsys)
     assert code == 2 and out == "" and words in err and err.count("\n") == 1
+
+
+def test_a_failed_opening_solve_is_named_not_read_as_a_geometry(monkeypatch):
+    # The verdict's code: 1 solved, 0 the wall first touches away from its tip, -1 the
+    # opening's Newton solve failed (its tip angle then says nothing about the geometry).
+    import jax.numpy as jnp
+
+    from antherjax.analysis import phenotype as P
+
+    real = P.free_arc_events
+    p = LILY.to_vector(0.0)
+    for ok_open, tip_first, code in ((1, True, 1), (1, False, 0), (0, False, -1), (0, True, -1)):
+        def events(q, static, ok_open=ok_open, tip_first=tip_first):
+            ev = dict(real(q, static))
+            return {**ev, "ok_open": jnp.asarray(ok_open), "tip_first": jnp.asarray(tip_first)}
+
+        monkeypatch.setattr(P, "free_arc_events", events)
+        got = jax.jit(lambda q: P._opening_of_vector(q, 0.56, "thin"))(p)  # traced anew
+        assert int(got[2]) == code
+    monkeypatch.setattr(P, "_opening_jit", lambda p, dry, f: (jnp.nan, False, -1, jnp.nan))
+    with pytest.raises(aj.ConvergenceError, match="did not converge") as err:
+        predict(base=LILY, full=False)
+    assert "away from its tip" not in str(err.value)

@@ -153,14 +153,16 @@ class Phenotype(eqx.Module):
 
 # ----------------------------------------------------------------------------- closed form
 def _opening_of_vector(p, dry, formulation: Formulation):
-    """Opening threshold, whether the wall ever closes, success, and the mouth at `dry`, all
-    in the parameters' own `formulation` (thin or offset)."""
+    """Opening threshold, whether the wall ever closes, success (1; 0 where the wall first
+    touches away from its tip, −1 where the opening's Newton solve failed), and the mouth at
+    `dry`, all in the parameters' own `formulation` (thin or offset)."""
     ev = free_arc_events(p, (formulation, DEFAULT))
     never = ev["never_closes"]
     ok = never | ((ev["ok_open"] > 0) & ev["tip_first"])
     opening = jnp.where(never, jnp.inf, jnp.where(ok, ev["opening"], jnp.nan))
     tip = rod.free_arc_tip(p.at[rod.LAMBDA_PLUS].set(dry), formulation)
-    return opening, never, ok, tip[0] / p[rod.X0]
+    code = jnp.where(ok, 1, jnp.where(ev["ok_open"] > 0, 0, -1))
+    return opening, never, code, tip[0] / p[rod.X0]
 
 
 _opening_jit = Program("phenotype-opening", _opening_of_vector, static_argnums=(2,))
@@ -268,8 +270,11 @@ def predict(
     phenotype = Phenotype.wild_type() if phenotype is None else phenotype
     dry, wet = _check_range(normal_range, min_mouth)
     params = phenotype.to_params(cell, base=base)
-    opening, never, ok, mouth = _opening_jit(params.to_vector(0.0), dry, params.formulation)
-    if not bool(ok):
+    opening, never, code, mouth = _opening_jit(params.to_vector(0.0), dry, params.formulation)
+    if int(code) < 0:  # the geometry read from a failed solve would be meaningless
+        raise ConvergenceError("refining the opening threshold (the free arc's first touch of "
+                               "x = 0) did not converge: no verdict")
+    if int(code) == 0:
         raise ConvergenceError("the wall first touches the symmetry line away from its tip: "
                                "no opening threshold (no case II branch)")
     tr = None
