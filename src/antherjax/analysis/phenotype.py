@@ -179,7 +179,8 @@ def opening_threshold(params: AntherParams):
     differentiable (`jax.grad` works).
 
     **Returns:** the threshold ($+\infty$ if the wall never reaches the symmetry line, NaN if
-    it first touches away from its tip, so that no opening threshold exists).
+    it first touches away from its tip, so that no opening threshold exists, or if the
+    threshold's Newton solve failed).
     """
     return _opening_jit(params.to_vector(0.0), 1.0, params.formulation)[0]
 
