@@ -113,7 +113,8 @@ def _cmd_stiffness(args) -> int:
         print(f"D* = {res.D:.3g} Pa m^3  (load {res.load_N:g} N, F = {res.contact_force:.4g} "
               f"at lambda_plus = {res.lambda_plus:g})")
         imp = res.implied
-        print(f"implied k+* = {imp['k_plus_N_per_m']:.3g} N/m, k-* = {imp['k_minus_N_per_m']:.3g} N/m,"
+        print(f"implied k+* = {imp['k_plus_N_per_m']:.3g} N/m, "
+              f"k-* = {imp['k_minus_N_per_m']:.3g} N/m,"
               f" alpha = {imp['alpha_implied']:.4g} (used {imp['alpha_used']:.4g}),"
               f" h* consistent: {imp['h_consistent']}")
         print(f"assumptions: {res.assumptions}")
@@ -342,7 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_param_flags(p_tr)
     p_tr.set_defaults(func=_cmd_transitions)
 
-    p_fig = sub.add_parser("figures", help="write the figures (2a, 2b, 3, S4, S5, phase diagram) as PNG")
+    p_fig = sub.add_parser("figures",
+                           help="write the figures (2a, 2b, 3, S4, S5, phase diagram) as PNG")
     p_fig.add_argument("--out", default="out", metavar="DIR",
                        help="folder for the PNG files (created; default: out)")
     p_fig.set_defaults(func=_cmd_figures)
@@ -363,8 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "'# L0_um:' line")
     p_po.add_argument("--free", default="lambda_plus,phi",
                       help="parameters to sample, comma-separated (default lambda_plus,phi)")
-    p_po.add_argument("--draws", type=int, default=1000, help="kept draws per chain (Ctrl-C stops the chains and summarises the draws "
-                      "they finished, in chunks of 250)")
+    p_po.add_argument("--draws", type=int, default=1000,
+                      help="kept draws per chain (Ctrl-C stops the chains and summarises the "
+                           "draws they finished, in chunks of 250)")
     p_po.add_argument("--chains", type=int, default=2,
                       help="chains (one thread each, as many at once as there are cores)")
     p_po.add_argument("--warmup", type=int, default=300,
@@ -405,7 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_ph.add_argument("--epidermal-stiffening", type=finite_float, default=1.0,
                       help="epidermal stiffness factor S (1 = wild type)")
     p_ph.add_argument("--scaled", action="store_true",
-                      help="scale the lily preset (beta, phi x S/f) instead of the cell-scale model")
+                      help="scale the lily preset (beta, phi x S/f) instead of the cell-scale "
+                           "model")
     p_ph.add_argument("--normal-range", type=finite_float, nargs=2, default=NORMAL_RANGE,
                       metavar=("DRY", "WET"), help="normal range of lambda_plus")
     p_ph.add_argument("--min-mouth", type=finite_float, default=MIN_MOUTH,
