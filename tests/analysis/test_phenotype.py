@@ -211,13 +211,16 @@ def test_a_failed_opening_solve_is_named_not_read_as_a_geometry(monkeypatch):
     import jax.numpy as jnp
 
     from antherjax.analysis import phenotype as P
+    from antherjax.analysis.branches import free_arc_events
+    from antherjax.solvers.numerics import Numerics
 
+    starved = jax.jit(lambda q: free_arc_events(q, ("thin", Numerics(max_newton=1))))
+    assert int(starved(aj.AntherParams.lily(phi=5.0002).to_vector(0.0))["opening_reason"]) == 8
     real = P.free_arc_events
     p = LILY.to_vector(0.0)
-    for ok_open, tip_first, code in ((1, True, 1), (1, False, 0), (0, False, -1), (0, True, -1)):
-        def events(q, static, ok_open=ok_open, tip_first=tip_first):
-            ev = dict(real(q, static))
-            return {**ev, "ok_open": jnp.asarray(ok_open), "tip_first": jnp.asarray(tip_first)}
+    for reason, code in ((0, 1), (3, 0), (8, -1)):
+        def events(q, static, reason=reason):
+            return {**real(q, static), "opening_reason": jnp.asarray(reason)}
 
         monkeypatch.setattr(P, "free_arc_events", events)
         got = jax.jit(lambda q: P._opening_of_vector(q, 0.56, "thin"))(p)  # traced anew

@@ -134,8 +134,8 @@ def free_arc_events(p, static) -> dict:
 
     Scans λ0⁺ (through the free turning angle ψ) for where the free arc first crosses x = 0 and
     where it first fits inside x ≥ 0 again, then refines each by Newton on its closed-form
-    condition. No integration: cheap enough for sweeps over 10⁴–10⁶ parameter sets.
-    """
+    condition: no integration, cheap enough for sweeps over 10⁴–10⁶ parameter sets. Its
+    `opening_reason` (`REASONS`; 0: found) names a failed solve before the geometry read from it."""
     formulation, _ = static
     p = jnp.asarray(p)
     lams = _lambda_for_turning(p, jnp.linspace(*_PSI_RANGE, _SCAN))
@@ -160,12 +160,14 @@ def free_arc_events(p, static) -> dict:
     u_rel = jnp.where(interior, u_int, u_tip)
     sc_rel = jnp.where(interior, sc_int, 1.0)
     released = has_release & jnp.where(interior, ok_int > 0, ok_tip > 0)
+    never, tip_first = ~jnp.any(crossing), tip_open[2] < shooting.THREE_HALVES_PI
     return dict(
         opening=u_open[0],
         opening_tip_angle=tip_open[2],
         ok_open=ok_open,
-        tip_first=tip_open[2] < shooting.THREE_HALVES_PI,
-        never_closes=~jnp.any(crossing),
+        tip_first=tip_first,
+        opening_reason=jnp.select([never, ok_open == 0, ~tip_first], [1, 8, 3], 0),
+        never_closes=never,
         closed_at_start=crossing[0],
         release=jnp.where(released, u_rel[0], jnp.inf),
         release_contact=jnp.where(released, sc_rel[0], 0.0),
@@ -381,8 +383,7 @@ def locate_fast(p, static, n_case_ii: int = N_CASE_II, n_case_i: int = N_CASE_I,
     p = jax.lax.stop_gradient(p)
     fixed_static = (static[0], fixed)
     free = free_arc_events(p, static)
-    family = (~free["never_closes"] & ~free["closed_at_start"] & free["tip_first"]
-              & (free["ok_open"] > 0))
+    family = (free["opening_reason"] == 0) & ~free["closed_at_start"]
     tip_angles = jnp.linspace(free["opening_tip_angle"], shooting.THREE_HALVES_PI, n_case_ii)
 
     def traced():
@@ -418,10 +419,9 @@ def _assemble(free, tip_angles, ii, ok_ii, contacts, i_rows, ok_i, k_fold, fold,
               ok_fold) -> ClosedBranches:
     never_closes = free["never_closes"]
     reason = jnp.select(
-        # a failed opening solve before the geometry read from it (its tip angle is not one)
-        [never_closes, free["closed_at_start"], free["ok_open"] == 0, ~free["tip_first"],
+        [never_closes, free["closed_at_start"], free["opening_reason"] != 0,
          ~ok_ii, ~ok_i, has_fold & (ok_fold == 0)],
-        [1, 2, 8, 3, 4, 5, 6],
+        [1, 2, free["opening_reason"], 4, 5, 6],
         0,
     )
     return ClosedBranches(

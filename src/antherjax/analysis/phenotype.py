@@ -157,11 +157,11 @@ def _opening_of_vector(p, dry, formulation: Formulation):
     touches away from its tip, −1 where the opening's Newton solve failed), and the mouth at
     `dry`, all in the parameters' own `formulation` (thin or offset)."""
     ev = free_arc_events(p, (formulation, DEFAULT))
-    never = ev["never_closes"]
-    ok = never | ((ev["ok_open"] > 0) & ev["tip_first"])
+    never, reason = ev["never_closes"], ev["opening_reason"]
+    ok = never | (reason == 0)
     opening = jnp.where(never, jnp.inf, jnp.where(ok, ev["opening"], jnp.nan))
     tip = rod.free_arc_tip(p.at[rod.LAMBDA_PLUS].set(dry), formulation)
-    code = jnp.where(ok, 1, jnp.where(ev["ok_open"] > 0, 0, -1))
+    code = jnp.where(ok, 1, jnp.where(reason == 3, 0, -1))
     return opening, never, code, tip[0] / p[rod.X0]
 
 

@@ -107,7 +107,7 @@ def quantity_of_vector(p, quantity: str, static, path: str = "dehydration"):
     kind, name = QUANTITIES[quantity]
     if kind == "opening":
         ev = free_arc_events(p, static)
-        return ev["opening"], (ev["ok_open"] > 0) & ev["tip_first"] & ~ev["never_closes"]
+        return ev["opening"], ev["opening_reason"] == 0
     if kind == "transitions":
         tr = transitions_of_vector(p, static)
         return getattr(tr, name), tr.converged

@@ -61,9 +61,8 @@ def _one(p, quantity, static, path):
     # 10 × `equilibrium.RESULTS` code + the branch reason. See `failure_message`.
     if quantity == "opening":
         ev = free_arc_events(p, static)
-        ok = (ev["ok_open"] > 0) & ev["tip_first"] & ~ev["never_closes"]
-        reason = jnp.select([ev["never_closes"], ev["ok_open"] == 0, ~ok], [1, 8, 3], 0)
-        return {"opening": ev["opening"], "ok": ok, "reason": reason}
+        reason = ev["opening_reason"]
+        return {"opening": ev["opening"], "ok": reason == 0, "reason": reason}
     if quantity == "transitions":
         # A sweep keeps the four values only: no case I samples (equilibrium guesses).
         tr = transitions_of_vector(p, static, case_i=False)
