@@ -14,6 +14,7 @@ For each outline (default: the demo walls of data/demo), in one process:
 
 Usage: python benchmarks/bench_posterior.py [FILE ...] [--L0 2000] [--free lambda_plus,phi]
        [--draws 1000] [--chains 2] [--repeats 2] [--seeds 1,2] [--target-accept 0.9]
+       [--n-steps 16]
 """
 
 import argparse
@@ -47,6 +48,8 @@ def main():
     ap.add_argument("--target-accept", type=float, default=0.9,
                     help="the adaptation's target acceptance rate (sample_posterior's "
                          "target_accept)")
+    ap.add_argument("--n-steps", type=int, default=16,
+                    help="RK4 steps of the fixed-grid wall (sample_posterior's n_steps)")
     ap.add_argument("--seeds", default="",
                     help="further seeds (comma-separated): one warm call each, its ratio and "
                          "the chains' adapted step sizes")
@@ -63,7 +66,7 @@ def main():
             warnings.simplefilter("ignore")
             post, post_first, post_warm = best_of(
                 lambda: aj.sample_posterior(out, args.L0, params, free=free, draws=args.draws,
-                                            chains=args.chains, seed=0,
+                                            chains=args.chains, seed=0, n_steps=args.n_steps,
                                             target_accept=args.target_accept), args.repeats)
         print(f"{name}: case {post.case}; point fit first {fit_first:.1f} s, warm "
               f"{fit_warm:.2f} s; posterior {args.chains} x {args.draws} first "
@@ -88,24 +91,25 @@ def main():
         for note in post.warnings:
             print(f"  warning: {note}")
         print(f"  one log-density value and gradient (one chain): "
-              f"{gradient_ms(out, args.L0, params, res, free):.3f} ms")
+              f"{gradient_ms(out, args.L0, params, res, free, args.n_steps):.3f} ms")
         for seed in [int(v) for v in args.seeds.split(",") if v.strip()]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 t0 = time.perf_counter()
                 p = aj.sample_posterior(out, args.L0, params, free=free, draws=args.draws,
-                                        chains=args.chains, seed=seed,
+                                        chains=args.chains, seed=seed, n_steps=args.n_steps,
                                         target_accept=args.target_accept)
                 dt = time.perf_counter() - t0
             print(f"  seed {seed}: warm {dt:.2f} s, ratio {dt / fit_warm:.1f}x, step sizes "
                   f"{', '.join(f'{e:.2f}' for e in p.step_size)}, leapfrog/draw "
                   f"{p.leapfrog_per_draw:.1f}, divergences {p.divergences}, ESS "
-                  f"{min(p.summary[n]['ess'] for n in p.names):.0f}")
+                  f"{min(p.summary[n]['ess'] for n in p.names):.0f}, model error "
+                  f"{p.model_error:.2g}")
 
 
-def gradient_ms(out, L0, params, fit, free):
+def gradient_ms(out, L0, params, fit, free, n_steps=16):
     fmap = FreeMap.of(free)
-    s = posterior_setup(out, L0, params, fit, fmap, parse_priors(fmap, None))
+    s = posterior_setup(out, L0, params, fit, fmap, parse_priors(fmap, None), n_steps=n_steps)
     grad = jax.jit(jax.vmap(make_log_density(s.target, fmap, s.fast)[1]))
     x = s.theta0[None]
     jax.block_until_ready(grad(x))
